@@ -16,6 +16,7 @@ find_package(TinyGLTF REQUIRED)
 find_package(OpenEXR REQUIRED)
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)  # GLVND's libOpenGL and libEGL: headless GL 4.5
 find_library(STB_LIBRARY stb REQUIRED)  # Debian's libstb: stb_image_write for PNG
 
 # One concept per file; every .cpp under src/ (but the bindings) belongs to the core library.
@@ -26,7 +27,7 @@ target_include_directories(manylights_core PUBLIC src)
 target_compile_definitions(manylights_core PUBLIC GLM_FORCE_XYZW_ONLY
   ML_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/src/gl/shaders")
 target_link_libraries(manylights_core PUBLIC embree TinyGLTF::TinyGLTF OpenEXR::OpenEXR glm::glm
-  nlohmann_json::nlohmann_json ${STB_LIBRARY} Threads::Threads)
+  nlohmann_json::nlohmann_json ${STB_LIBRARY} OpenGL::OpenGL OpenGL::EGL Threads::Threads)
 
 # The Python module `manylights._core`.
 if(SKBUILD)

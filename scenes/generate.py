@@ -450,7 +450,22 @@ def _mm(p: Sequence[float]) -> Vec3:
     return (p[0] * 0.001, p[1] * 0.001, p[2] * 0.001)
 
 
-def _cornell(variant: str) -> Scene:
+def _bilinear_grid(mesh: MeshData, corners: Sequence[Sequence[float]], n: int, towards: Sequence[float]) -> None:
+    """The quad (4 corners in order) as n x n quads, bilinear in its corners, with its planar_quad normal."""
+    probe = MeshData()
+    planar_quad(probe, corners, towards=towards)
+    normal = probe.normals[0]
+    a, b, c, d = corners
+
+    def at(s: float, t: float) -> Vec3:
+        top = _add(_scale(a, 1 - s), _scale(b, s))
+        bottom = _add(_scale(d, 1 - s), _scale(c, s))
+        return _add(_scale(top, 1 - t), _scale(bottom, t))
+
+    mesh.grid([[mesh.vertex(at(s, t), normal) for s in _steps(n)] for t in _steps(n)])
+
+
+def _cornell(variant: str, subdivisions: int = 1) -> Scene:
     g = Gltf(f"cornell-{variant}", extras={
         "source": "Cornell University Program of Computer Graphics, Cornell Box Data (mm, scaled to m)"})
     white = g.material(lambert("white", CORNELL_WHITE))
@@ -479,7 +494,10 @@ def _cornell(variant: str) -> Scene:
                 qc = _scale(_add(_add(quad[0], quad[1]), _add(quad[2], quad[3])), 0.25)
                 axis = (axis[0], 0.0 if quad is top else qc[1], axis[2])
                 towards = _add(qc, _sub(qc, axis))
-            planar_quad(mesh, [_mm(p) for p in quad], towards=_mm(towards))
+            if subdivisions > 1:
+                _bilinear_grid(mesh, [_mm(p) for p in quad], subdivisions, _mm(towards))
+            else:
+                planar_quad(mesh, [_mm(p) for p in quad], towards=_mm(towards))
         g.node(name, mesh=g.mesh(name, [(mesh, materials[name])]))
     if variant in ("box", "glossy"):
         light_mat = g.material(lambert("light", (0.0, 0.0, 0.0), emission=CORNELL_LIGHT_RADIANCE))
@@ -499,9 +517,10 @@ def _cornell(variant: str) -> Scene:
     return Scene(f"cornell-{variant}", g)
 
 
-def cornell_box() -> Scene:
-    """The measured Cornell box with its area light."""
-    return _cornell("box")
+def cornell_box(subdivisions: int = 1) -> Scene:
+    """The measured Cornell box with its area light; its walls and blocks as n x n quads each when
+    `subdivisions` > 1 (the paraboloid shadow maps' tests need small triangles)."""
+    return _cornell("box", subdivisions)
 
 
 def cornell_glossy() -> Scene:

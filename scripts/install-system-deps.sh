@@ -16,7 +16,7 @@ packages=(
   # C++ tests
   libgtest-dev googletest
   # headless OpenGL 4.5 through EGL (Mesa llvmpipe on CPU machines)
-  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libgbm1
+  libegl-dev libgl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri libgbm1
   # checks of the repository frame, browser tests, the Mitsuba 3 bench (llvm_ad_rgb needs LLVM >= 16)
   docker-compose chromium libllvm19
 )

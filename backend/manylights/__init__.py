@@ -16,6 +16,7 @@ from typing import Any
 from ._core import (
     Cancelled,
     Frame,
+    DeviceUnavailableError,
     ParameterError,
     RenderStream,
     SceneError,
@@ -31,6 +32,7 @@ from ._core import (
 __all__ = [
     "Cancelled",
     "Frame",
+    "DeviceUnavailableError",
     "ParameterError",
     "RenderStream",
     "SceneError",

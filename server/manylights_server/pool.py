@@ -146,6 +146,8 @@ class Worker(threading.Thread):
             outcome = Outcome("error", error=ApiError(404, f"unknown method: {error}", field="method"))
         except ml.SceneError as error:
             outcome = Outcome("error", error=ApiError(422, f"scene: {error}", field="scene"))
+        except ml.DeviceUnavailableError as error:  # a GL method on a machine without a GL device
+            outcome = Outcome("error", error=ApiError(503, f"{job.method}: {error}", field="method"))
         except Exception as error:
             log.exception("render failed")
             outcome = Outcome("error", error=ApiError(500, f"render failed: {type(error).__name__}: {error}"))

@@ -386,7 +386,9 @@ size_t GBuffer::bytes() const {
 }
 
 GBuffer make_gbuffer(const Scene& scene, const Bvh& bvh, const MaterialTable& materials, const PinholeCamera& camera,
-                     int spp, uint64_t seed, int max_depth, int threads) {
+                     int spp, uint64_t seed, int max_depth, int threads, const std::vector<Hit>* first_hits) {
+    if (first_hits && (spp > 1 || first_hits->size() != size_t(camera.width()) * camera.height()))
+        throw std::invalid_argument("make_gbuffer: first hits are per pixel, for one sample per pixel");
     GBuffer g;
     g.width = camera.width();
     g.height = camera.height();
@@ -417,7 +419,7 @@ GBuffer make_gbuffer(const Scene& scene, const Bvh& bvh, const MaterialTable& ma
                 vec3 weight(sample_weight);
                 Receiver& r = g.receivers[pixel * g.spp + s];
                 for (int segments = 1; segments <= max_depth; ++segments) {
-                    const Hit hit = bvh.intersect(ray);
+                    const Hit hit = first_hits && segments == 1 ? (*first_hits)[pixel] : bvh.intersect(ray);
                     if (!hit) break;
                     const SurfacePoint sp = surface_point(scene.mesh, hit);
                     const vec3 wo = -ray.direction;

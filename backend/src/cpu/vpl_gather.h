@@ -54,8 +54,11 @@ struct GBuffer {
 };
 
 // spp == 1: the pixel centre (as a rasterised G-buffer); otherwise jittered in the pixel.
+// `first_hits` (spp 1 only): the camera rays' first hits per pixel, e.g. rasterised
+// (gl/raster_hits.h), used in place of tracing them; the paths continue through mirrors by rays.
 GBuffer make_gbuffer(const Scene& scene, const Bvh& bvh, const MaterialTable& materials, const PinholeCamera& camera,
-                     int spp, uint64_t seed, int max_depth, int threads);
+                     int spp, uint64_t seed, int max_depth, int threads,
+                     const std::vector<Hit>* first_hits = nullptr);
 
 // ---------------------------------------------------------------------------------------------
 // One VPL-receiver pair: the factors of the contribution, then one small function per clamp mode.

@@ -15,15 +15,13 @@
 #include "cpu/bias_compensation.h"
 #include "cpu/path_tracer.h"
 #include "cpu/vpl_gather.h"
-#include "cpu/vpl_tracer.h"
 #include "methods/recipes.h"
+#include "methods/vpl_stage.h"
 #include "pipeline/scene_stages.h"
 
 namespace ml {
 namespace {
 
-const std::vector<std::string> kVplReads = {"vpls",     "sequence",   "seed",       "max_depth",
-                                            "rr_depth", "light_vpls", "glossy_vpls"};
 const std::vector<std::string> kGbufferReads = {"width", "height", "camera", "gather_spp", "seed", "max_depth"};
 const std::vector<std::string> kDirectReads = {"width", "height", "camera", "spp", "seed", "max_depth"};
 
@@ -45,27 +43,7 @@ public:
         materials_ = material_stage(job);
         if (lights_->empty()) job.stages.skip("light_sampling", "the scene has no light: the image is black");
 
-        // VPLs: read nothing of the camera or the image size, so every view reuses them.
-        vpls_ = job.stages.run<VplSet>("vpls", kVplReads, {bvh_.key, lights_.key, materials_.key}, [&](StageLog& log) {
-            VplTracerSettings s;
-            s.target_vpls = static_cast<uint32_t>(p.integer("vpls"));
-            s.sequence = p.choice("sequence") == "random" ? VplSequence::random : VplSequence::halton;
-            s.seed = static_cast<uint64_t>(p.integer("seed"));
-            s.max_depth = p.int32("max_depth");
-            s.rr_depth = p.int32("rr_depth");
-            s.light_vpls = p.boolean("light_vpls");
-            s.glossy_vpls = p.boolean("glossy_vpls");
-            s.threads = p.int32("threads");
-            VplTraceStats stats;
-            VplSet set = trace_vpls(*job.scene, *bvh_, *lights_, *materials_, s, &stats);
-            log.counts["vpl_count"] = set.vpls.size();
-            log.counts["light_paths"] = set.light_paths;
-            log.counts["glossy"] = set.glossy.size();
-            log.counts["rays"] = stats.rays;
-            log.counts["pilot_paths"] = stats.pilot_paths;
-            log.bytes = set.bytes();
-            return set;
-        });
+        vpls_ = vpl_stage(job, bvh_, lights_, materials_);  // no camera: every view reuses them
 
         gbuffer_ = job.stages.run<GBuffer>("gbuffer", kGbufferReads, {bvh_.key, materials_.key}, [&](StageLog& log) {
             const PinholeCamera camera(job.camera, job.width(), job.height());
@@ -300,7 +278,7 @@ private:
         frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
         frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
         const size_t used = gather_ ? vpls_->vpls.size() : vpls_->first_of_path(paths_done_);
-        frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_buffer(used, paths));
+        frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(*vpls_, used, paths));
 
         frame.stats["vpl_count"] = vpls_->vpls.size();
         frame.stats["light_paths"] = vpls_->light_paths;
@@ -313,23 +291,6 @@ private:
         if (gather_ms_ > 0.0) frame.stats["gather_rays_per_s"] = double(sums.rays) / (gather_ms_ * 1e-3);
         if (!ceiling_.is_null()) frame.stats["ray_ceiling"] = ceiling_;
         return frame;
-    }
-
-    Buffer vpl_buffer(size_t count, uint32_t paths) const {
-        std::vector<std::string> names = {"x", "y", "z", "nx", "ny", "nz", "r", "g", "b", "kind", "bounce", "light", "path"};
-        std::vector<std::vector<float>> columns(names.size(), std::vector<float>(count));
-        const float scale = paths > 0 ? 1.0f / float(paths) : 0.0f;
-        for (size_t i = 0; i < count; ++i) {
-            const Vpl& v = vpls_->vpls[i];
-            const float row[] = {v.position.x, v.position.y, v.position.z, v.normal.x, v.normal.y, v.normal.z,
-                                 v.power.x * scale, v.power.y * scale, v.power.z * scale, float(v.kind),
-                                 float(v.bounce), float(v.light), float(v.path)};
-            for (size_t c = 0; c < names.size(); ++c) columns[c][i] = row[c];
-        }
-        Buffer b = Buffer::table("points", std::move(names), std::move(columns));
-        b.meta["help"] = "VPLs: position, normal, power (W in this image: the particle weight over the light paths), "
-                         "kind 0 diffuse / 1 glossy, bounce 0 = on a light, source light, light path";
-        return b;
     }
 
     RenderJob& job_;
@@ -363,13 +324,7 @@ private:
 
 Schema ir_schema() {
     Schema s = common_schema(8);
-    s.integer("vpls", 1024, 1, 1 << 22, "target number of VPLs (stats: vpl_count, light_paths)")
-        .choice("sequence", "halton", {"halton", "random"},
-                "numbers of the light paths: a scrambled Halton sequence (Keller 1997) or independent random")
-        .boolean("light_vpls", false,
-                 "VPLs on the lights carry the direct light (Keller 1997); otherwise next-event estimation")
-        .boolean("glossy_vpls", true,
-                 "glossy VPLs radiate their BRDF lobe (false: their whole albedo diffusely, as Mitsuba 0.6's vpl)")
+    add_vpl_params(s, 1024, false)
         .number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
         .choice("clamp_mode", "distance", clamp_mode_names(),
                 "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
@@ -379,7 +334,6 @@ Schema ir_schema() {
         .integer("bias_samples", 16, 1, 4096, "bias compensation: gather rays per camera sample")
         .integer("spp", 16, 1, 1 << 16, "samples per pixel of the direct light (next-event estimation)")
         .integer("gather_spp", 1, 1, 256, "camera samples per pixel of the VPL gather (1: the pixel centre)")
-        .integer("rr_depth", 5, 1, 100000, "Russian roulette from this path length on (light paths, residual paths)")
         .number("time_budget_s", 0.0, 0.0, 3600.0, "stop after the VPL batch that passes this many seconds (0 = all)")
         .boolean("measure_ray_ceiling", false,
                  "benchmark: time the gather against bare Embree occlusion loops over its own rays (stats ray_ceiling)");

@@ -7,5 +7,6 @@ namespace ml {
 Method pt_method();      // pt.cpp
 Method direct_method();  // direct.cpp
 Method ir_method();      // ir.cpp
+Method ir_gl_method();   // ir_gl.cpp
 
 }  // namespace ml

@@ -11,6 +11,7 @@ const std::vector<Method>& methods() {
         pt_method(),
         direct_method(),
         ir_method(),
+        ir_gl_method(),
     };
     return table;
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "gl/gl.h"
 #include "io/image_io.h"
 #include "methods/registry.h"
 #include "pipeline/session.h"
@@ -154,6 +155,8 @@ PYBIND11_MODULE(_core, m) {
     py::register_exception<SceneError>(m, "SceneError", PyExc_ValueError);
     py::register_exception<UnknownMethod>(m, "UnknownMethodError", PyExc_KeyError);
     py::register_exception<Cancelled>(m, "Cancelled", PyExc_RuntimeError);
+    // No GL device (no EGL display, no driver): the GL methods raise it, the CPU methods never do.
+    py::register_exception<gl::Unavailable>(m, "DeviceUnavailableError", PyExc_RuntimeError);
     py::register_exception_translator([](std::exception_ptr p) {
         try {
             if (p) std::rethrow_exception(p);

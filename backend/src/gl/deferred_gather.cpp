@@ -1,0 +1,311 @@
+#include "gl/deferred_gather.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <stdexcept>
+
+#include "gl/device.h"
+#include "gl/objects.h"
+#include "gl/program.h"
+
+namespace ml::gl {
+
+Filter parse_filter(const std::string& name) {
+    if (name == "none") return Filter::none;
+    if (name == "box") return Filter::box;
+    if (name == "geometry") return Filter::geometry;
+    throw std::invalid_argument("unknown filter \"" + name + "\" (none, box, geometry)");
+}
+
+namespace {
+
+bool is_light_vpl(const Vpl& v) {
+    return v.bounce == 0 && (v.emitter == VplEmitter::punctual_light || v.emitter == VplEmitter::directional_light);
+}
+
+}  // namespace
+
+VplCasters vpl_casters(const VplSet& set, const Scene& scene, Projection hemisphere) {
+    VplCasters out;
+    out.vpl_map.assign(set.vpls.size(), -1);
+    out.merged_into.assign(set.vpls.size(), Vpl::kNone);
+    std::map<uint32_t, int> light_map;  // light -> caster
+    const float radius = 0.5f * std::max(scene.bounds.diagonal(), 1e-30f) * 1.001f;
+    for (size_t k = 0; k < set.vpls.size(); ++k) {
+        const Vpl& v = set.vpls[k];
+        if (is_light_vpl(v)) {
+            out.merged_into[k] = v.light;
+            auto [it, fresh] = light_map.try_emplace(v.light, int(out.casters.size()));
+            if (fresh) {
+                ShadowCaster c;
+                if (v.emitter == VplEmitter::punctual_light) {
+                    c.origin = v.position;
+                    c.frame = Basis::from_normal(vec3(0.0f, 0.0f, 1.0f));
+                    c.projection = Projection::cube;
+                } else {
+                    c.frame = Basis::from_normal(v.normal);  // the travel direction
+                    c.origin = scene.bounds.center() - radius * v.normal;
+                    c.projection = Projection::orthographic;
+                    c.extent = radius;
+                }
+                out.casters.push_back(c);
+            }
+            out.vpl_map[k] = it->second;
+            continue;
+        }
+        // From just off the VPL's surface (its shadow-ray end): its own plane then lies behind the
+        // hemisphere instead of in it, where a paraboloid would draw it across the whole map.
+        out.vpl_map[k] = int(out.casters.size());
+        out.casters.push_back({v.target, Basis::from_normal(v.normal), hemisphere, 0.0f});
+    }
+    return out;
+}
+
+namespace {
+
+struct alignas(16) GlReceiver {
+    float position[4], ng[4], ns[4], diffuse[4], specular[4], wo[4], weight[4];
+};
+struct alignas(16) GlVpl {
+    float position[4], normal[4], intensity[4], lobe[4], lobe_wi[4], lobe_n[4], lobe_weight[4];
+};
+struct alignas(16) GlMap {
+    float origin[4], t[4], b[4], n[4];
+};
+
+void put(float (&dst)[4], vec3 v, float w = 0.0f) {
+    dst[0] = v.x;
+    dst[1] = v.y;
+    dst[2] = v.z;
+    dst[3] = w;
+}
+
+std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
+    if (g.spp != 1) throw std::invalid_argument("the deferred gather takes a G-buffer of one sample per pixel");
+    std::vector<GlReceiver> out(g.receivers.size());
+    for (size_t i = 0; i < g.receivers.size(); ++i) {
+        const Receiver& r = g.receivers[i];
+        GlReceiver& o = out[i];
+        float exponent = -1.0f;
+        vec3 ks(0.0f), wo(0.0f);
+        if (r.glossy != Receiver::kNone) {
+            const ReceiverGlossy& rg = g.glossy[r.glossy];
+            const BsdfParams p = Bsdf(rg.params).params();  // as the CPU evaluates it (clamped)
+            exponent = p.exponent;
+            ks = p.specular;
+            wo = rg.frame.to_world(rg.wo_local);
+        }
+        put(o.position, r.position, float(r.segments));
+        put(o.ng, r.ng, exponent);
+        put(o.ns, r.ns);
+        put(o.diffuse, r.diffuse);
+        put(o.specular, ks);
+        put(o.wo, wo);
+        put(o.weight, r.weight);
+    }
+    return out;
+}
+
+GlVpl pack_vpl(const Vpl& v, const VplSet& set, int map) {
+    GlVpl o{};
+    put(o.position, v.position, float(int(v.emitter)));
+    put(o.normal, v.normal, float(v.bounce));
+    put(o.intensity, v.intensity, float(map));
+    put(o.lobe, vec3(0.0f), -1.0f);
+    if (v.kind == VplKind::glossy && v.extra != Vpl::kNone) {
+        const GlossyVpl& gv = set.glossy[v.extra];
+        const BsdfParams p = Bsdf(gv.lobe).params();
+        put(o.lobe, p.specular, p.exponent);
+        put(o.lobe_wi, gv.frame.to_world(gv.wi_local));
+        put(o.lobe_n, gv.frame.n);
+        put(o.lobe_weight, gv.weight);
+    } else if (v.emitter == VplEmitter::punctual_light && v.extra != Vpl::kNone) {
+        const PunctualLight& l = set.punctual[v.extra].light;
+        put(o.lobe_wi, l.direction);
+        o.lobe_n[0] = float(int(l.type));
+        o.lobe_n[1] = std::cos(l.outer_cone);
+        o.lobe_n[2] = std::cos(l.inner_cone);
+        o.lobe_n[3] = l.falloff == PunctualLight::Falloff::cosine ? 1.0f : 0.0f;
+    }
+    return o;
+}
+
+// The VPLs in gather order: the merged light VPLs (shared by every pixel), then the rest.
+std::vector<GlVpl> pack_vpls(const VplSet& set, const VplCasters& casters, int& shared_count) {
+    std::vector<GlVpl> shared, rest;
+    std::map<uint32_t, size_t> merged;  // light -> index into shared
+    for (size_t k = 0; k < set.vpls.size(); ++k) {
+        const Vpl& v = set.vpls[k];
+        if (casters.merged_into[k] == Vpl::kNone) {
+            rest.push_back(pack_vpl(v, set, casters.vpl_map[k]));
+            continue;
+        }
+        auto [it, fresh] = merged.try_emplace(casters.merged_into[k], shared.size());
+        if (fresh) {
+            shared.push_back(pack_vpl(v, set, casters.vpl_map[k]));
+        } else {
+            float* sum = shared[it->second].intensity;
+            sum[0] += v.intensity.x;
+            sum[1] += v.intensity.y;
+            sum[2] += v.intensity.z;
+        }
+    }
+    shared_count = int(shared.size());
+    shared.insert(shared.end(), rest.begin(), rest.end());
+    return shared;
+}
+
+std::vector<GlMap> pack_maps(const ShadowMapAtlas& atlas) {
+    std::vector<GlMap> out(atlas.casters.size());
+    for (size_t i = 0; i < atlas.casters.size(); ++i) {
+        const ShadowCaster& c = atlas.casters[i];
+        put(out[i].origin, c.origin, float(int(c.projection)));
+        put(out[i].t, c.frame.t, float(atlas.first_tile[i]));
+        put(out[i].b, c.frame.b, c.extent);
+        put(out[i].n, c.frame.n);
+    }
+    return out;
+}
+
+struct Programs {
+    Program gather = Program::compute("vpl_gather.comp");
+    Program filter = Program::compute("interleave_filter.comp");
+};
+
+const Programs& programs() {
+    static Programs& p = *new Programs();  // lives with the context
+    return p;
+}
+
+// The atlas texture of the last gather stays resident: a re-gather with the same maps (a new clamp,
+// a camera move) uploads nothing.
+struct ResidentAtlas {
+    uint64_t serial = 0;
+    Texture texture;
+};
+
+GLuint atlas_texture(const ShadowMapAtlas& atlas) {
+    static ResidentAtlas& r = *new ResidentAtlas();
+    const int w = std::max(1, atlas.width()), h = std::max(1, atlas.height());
+    if (r.serial == atlas.serial && r.texture) return r.texture.id();
+    r.texture = make_texture_2d(GL_R32F, w, h);
+    if (!atlas.distances.empty())
+        glTextureSubImage2D(r.texture.id(), 0, 0, 0, w, h, GL_RED, GL_FLOAT, atlas.distances.data());
+    r.serial = atlas.serial;
+    return r.texture.id();
+}
+
+// The four images of GatherImages interleaved as vec4s per pixel (the shaders' Sums), and back.
+std::vector<float> pack_sums(const GatherImages& g) {
+    const size_t pixels = size_t(g.width) * g.height;
+    std::vector<float> sums(pixels * 16, 0.0f);
+    const std::vector<float>* images[4] = {&g.shared_direct, &g.direct, &g.clamped, &g.unclamped};
+    for (size_t i = 0; i < pixels; ++i)
+        for (int c = 0; c < 4; ++c)
+            for (int k = 0; k < 3; ++k) sums[(4 * i + c) * 4 + k] = (*images[c])[3 * i + k];
+    return sums;
+}
+
+void unpack_sums(const std::vector<float>& sums, GatherImages& g) {
+    const size_t pixels = size_t(g.width) * g.height;
+    std::vector<float>* images[4] = {&g.shared_direct, &g.direct, &g.clamped, &g.unclamped};
+    for (int c = 0; c < 4; ++c) images[c]->assign(pixels * 3, 0.0f);
+    for (size_t i = 0; i < pixels; ++i)
+        for (int c = 0; c < 4; ++c)
+            for (int k = 0; k < 3; ++k) (*images[c])[3 * i + k] = sums[(4 * i + c) * 4 + k];
+}
+
+double ms_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+}  // namespace
+
+GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCasters& casters,
+                             const ShadowMapAtlas& atlas, const DeferredGatherSettings& s) {
+    if (casters.vpl_map.size() != set.vpls.size()) throw std::invalid_argument("deferred_gather: casters of another VPL set");
+    if (s.interleave < 1) throw std::invalid_argument("interleave must be at least 1");
+    GatherImages out;
+    out.width = g.width;
+    out.height = g.height;
+    const size_t pixels = size_t(g.width) * g.height;
+    const std::vector<GlReceiver> receivers = pack_receivers(g);
+    int shared_count = 0;
+    const std::vector<GlVpl> vpls = pack_vpls(set, casters, shared_count);
+    const std::vector<GlMap> maps = pack_maps(atlas);
+    const uint64_t n2 = uint64_t(s.interleave) * s.interleave;
+    for (size_t i = 0; i < pixels; ++i)
+        if (g.receivers[i].segments > 0) out.pairs += shared_count + (vpls.size() - shared_count + n2 - 1) / n2;
+
+    std::vector<float> sums(pixels * 16);
+    const auto start = std::chrono::steady_clock::now();
+    Device::get().run([&] {
+        BufferObject receiver_buffer = make_buffer(receivers.data(), receivers.size() * sizeof(GlReceiver));
+        BufferObject vpl_buffer = make_buffer(vpls.data(), vpls.size() * sizeof(GlVpl));
+        BufferObject map_buffer = make_buffer(maps.data(), maps.size() * sizeof(GlMap));
+        BufferObject sum_buffer = make_buffer(nullptr, sums.size() * sizeof(float), true);
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, vpl_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, map_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
+        glBindTextureUnit(0, atlas_texture(atlas));
+        const Program& p = programs().gather;
+        p.use();
+        glUniform2i(p.uniform("size"), g.width, g.height);
+        glUniform1i(p.uniform("vpl_count"), int(vpls.size()));
+        glUniform1i(p.uniform("shared_count"), shared_count);
+        glUniform1i(p.uniform("interleave"), s.interleave);
+        glUniform1i(p.uniform("max_depth"), s.max_depth);
+        glUniform1i(p.uniform("clamp_mode"), int(s.clamp.mode));
+        glUniform1f(p.uniform("clamp_c"), s.clamp.c);
+        glUniform1f(p.uniform("contribution_scale"), s.clamp.contribution_scale);
+        glUniform1f(p.uniform("shadow_bias"), s.shadow_bias);
+        glUniform1i(p.uniform("atlas_columns"), std::max(1, atlas.columns));
+        glUniform1i(p.uniform("map_resolution"), std::max(2, atlas.resolution));
+        if (pixels > 0) glDispatchCompute(GLuint((g.width + 7) / 8), GLuint((g.height + 7) / 8), 1);
+        glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+        glGetNamedBufferSubData(sum_buffer.id(), 0, GLsizeiptr(sums.size() * sizeof(float)), sums.data());
+        check("the deferred gather");
+    });
+    out.ms = ms_since(start);
+    unpack_sums(sums, out);
+    return out;
+}
+
+GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const FilterSettings& s, vec3 eye) {
+    GatherImages out = raw;
+    if (s.filter == Filter::none || s.interleave <= 1) return out;
+    const size_t pixels = size_t(g.width) * g.height;
+    const std::vector<GlReceiver> receivers = pack_receivers(g);
+    const std::vector<float> sums = pack_sums(raw);
+    std::vector<float> filtered(sums.size());
+    const auto start = std::chrono::steady_clock::now();
+    Device::get().run([&] {
+        BufferObject receiver_buffer = make_buffer(receivers.data(), receivers.size() * sizeof(GlReceiver));
+        BufferObject sum_buffer = make_buffer(sums.data(), sums.size() * sizeof(float));
+        BufferObject filtered_buffer = make_buffer(nullptr, filtered.size() * sizeof(float), true);
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, filtered_buffer.id());
+        const Program& f = programs().filter;
+        f.use();
+        glUniform2i(f.uniform("size"), g.width, g.height);
+        glUniform1i(f.uniform("interleave"), s.interleave);
+        glUniform1i(f.uniform("mode"), int(s.filter));
+        glUniform3f(f.uniform("eye"), eye.x, eye.y, eye.z);
+        glUniform1f(f.uniform("depth_tolerance"), s.depth_tolerance);
+        glUniform1f(f.uniform("normal_tolerance"), s.normal_tolerance);
+        if (pixels > 0) glDispatchCompute(GLuint((g.width + 7) / 8), GLuint((g.height + 7) / 8), 1);
+        glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+        glGetNamedBufferSubData(filtered_buffer.id(), 0, GLsizeiptr(filtered.size() * sizeof(float)),
+                                filtered.data());
+        check("the interleaved-sampling filter");
+    });
+    out.ms = ms_since(start);
+    unpack_sums(filtered, out);
+    return out;
+}
+
+}  // namespace ml::gl

@@ -1,0 +1,149 @@
+#include "gl/shadow_maps.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "gl/device.h"
+#include "gl/objects.h"
+#include "gl/program.h"
+#include "gl/scene_geometry.h"
+
+namespace ml::gl {
+
+Projection parse_hemisphere_projection(const std::string& name) {
+    if (name == "paraboloid") return Projection::paraboloid;
+    if (name == "hemicube") return Projection::hemicube;
+    throw std::invalid_argument("unknown shadow-map projection \"" + name + "\" (paraboloid, hemicube)");
+}
+
+int tiles_of(Projection p) {
+    switch (p) {
+        case Projection::paraboloid: return 1;
+        case Projection::hemicube: return 3;
+        case Projection::cube: return 6;
+        case Projection::orthographic: return 1;
+    }
+    return 1;
+}
+
+std::vector<Face> faces_of(Projection p) {
+    const vec3 X(1, 0, 0), Y(0, 1, 0), Z(0, 0, 1);
+    switch (p) {
+        case Projection::hemicube:
+            return {{Z, X, Y, -1.0f, 0, 0, 2},  {X, Y, Z, 0.0f, 1, 0, 1},  {-X, -Y, Z, 0.0f, 1, 1, 1},
+                    {Y, -X, Z, 0.0f, 2, 0, 1},  {-Y, X, Z, 0.0f, 2, 1, 1}};
+        case Projection::cube:
+            return {{X, Y, Z, -1.0f, 0, 0, 2},  {-X, -Y, Z, -1.0f, 1, 0, 2}, {Y, -X, Z, -1.0f, 2, 0, 2},
+                    {-Y, X, Z, -1.0f, 3, 0, 2}, {Z, X, Y, -1.0f, 4, 0, 2},   {-Z, -X, Y, -1.0f, 5, 0, 2}};
+        case Projection::paraboloid:
+        case Projection::orthographic: return {{Z, X, Y, -1.0f, 0, 0, 2}};
+    }
+    return {};
+}
+
+namespace {
+
+struct Programs {
+    Program face = Program::graphics("shadow_face.vert", "shadow_distance.frag");
+    Program paraboloid = Program::graphics("shadow_paraboloid.vert", "shadow_distance.frag");
+};
+
+const Programs& programs() {
+    static Programs& p = *new Programs();  // lives with the context
+    return p;
+}
+
+void set3(const Program& program, const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); }
+
+}  // namespace
+
+ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
+                                  int resolution) {
+    if (resolution < 2 || resolution % 2 != 0)
+        throw std::invalid_argument("shadow_map_resolution must be an even number of at least 2");
+    static std::atomic<uint64_t> serials{0};
+    ShadowMapAtlas atlas;
+    atlas.serial = ++serials;
+    atlas.resolution = resolution;
+    atlas.casters = std::move(casters);
+    int tiles = 0;
+    for (const ShadowCaster& c : atlas.casters) {
+        atlas.first_tile.push_back(tiles);
+        tiles += tiles_of(c.projection);
+    }
+    atlas.columns = std::max(1, int(std::ceil(std::sqrt(double(tiles)))));
+    atlas.rows = std::max(1, (tiles + atlas.columns - 1) / atlas.columns);
+    const float diagonal = std::max(scene.bounds.diagonal(), 1e-30f);
+    atlas.near_plane = 1e-5f * diagonal;
+    if (tiles == 0) return atlas;
+
+    Device& device = Device::get();
+    const int max_size = device.info().max_texture_size;
+    if (atlas.width() > max_size || atlas.height() > max_size)
+        throw std::invalid_argument("shadow_map_resolution " + std::to_string(resolution) + " with " +
+                                    std::to_string(tiles) + " tiles needs a " + std::to_string(atlas.width()) + "x" +
+                                    std::to_string(atlas.height()) + " atlas, larger than the device's " +
+                                    std::to_string(max_size) + ": use fewer VPLs or a lower resolution");
+
+    device.run([&] {
+        const Programs& p = programs();
+        const SceneGeometry& geometry = SceneGeometry::of(scene, scene_key);
+        Texture color = make_texture_2d(GL_R32F, atlas.width(), atlas.height());
+        Texture depth = make_texture_2d(GL_DEPTH_COMPONENT32F, atlas.width(), atlas.height());
+        Framebuffer fb = make_framebuffer(color.id(), depth.id(), "the shadow-map atlas");
+        glBindFramebuffer(GL_FRAMEBUFFER, fb.id());
+        glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
+        glEnable(GL_DEPTH_TEST);
+        glDepthFunc(GL_GREATER);  // reversed z: nearer is larger
+        glDisable(GL_CULL_FACE);  // both sides of every surface cast shadows
+        const float nothing = std::numeric_limits<float>::max();  // no surface in that direction
+        glClearBufferfv(GL_COLOR, 0, &nothing);
+        const float far_depth = 0.0f;
+        glClearBufferfv(GL_DEPTH, 0, &far_depth);
+        glFinish();
+        const auto start = std::chrono::steady_clock::now();
+
+        const int half = resolution / 2;
+        for (size_t i = 0; i < atlas.casters.size(); ++i) {
+            const ShadowCaster& c = atlas.casters[i];
+            const Program& program = c.projection == Projection::paraboloid ? p.paraboloid : p.face;
+            program.use();
+            // The paraboloid clips its far hemisphere (the face program writes no clip distance).
+            if (c.projection == Projection::paraboloid) glEnable(GL_CLIP_DISTANCE0);
+            else glDisable(GL_CLIP_DISTANCE0);
+            set3(program, "origin", c.origin);
+            glUniform1f(program.uniform("near_plane"), atlas.near_plane);
+            glUniform1i(program.uniform("orthographic"), c.projection == Projection::orthographic);
+            glUniform1f(program.uniform("extent"), c.extent);
+            const auto world = [&](vec3 local) { return c.frame.to_world(local); };
+            for (const Face& f : faces_of(c.projection)) {
+                const int tile = atlas.first_tile[i] + f.tile;
+                const int x0 = (tile % atlas.columns) * resolution;
+                const int y0 = (tile / atlas.columns) * resolution + f.row0 * half;
+                glViewport(x0, y0, resolution, f.rows * half);
+                set3(program, "axis_a", world(f.a));
+                set3(program, "axis_b", world(f.b));
+                set3(program, "axis_c", world(f.c));
+                const float t_scale = 2.0f / (1.0f - f.t_lo);
+                glUniform2f(program.uniform("t_map"), t_scale, -1.0f - f.t_lo * t_scale);
+                geometry.draw();
+                ++atlas.renders;
+            }
+        }
+        glFinish();
+        atlas.render_ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+        atlas.distances.resize(size_t(atlas.width()) * atlas.height());
+        glGetTextureImage(color.id(), 0, GL_RED, GL_FLOAT, GLsizei(atlas.distances.size() * 4),
+                          atlas.distances.data());
+        glBindFramebuffer(GL_FRAMEBUFFER, 0);
+        glDisable(GL_CLIP_DISTANCE0);
+        check("rendering the shadow maps");
+    });
+    return atlas;
+}
+
+}  // namespace ml::gl

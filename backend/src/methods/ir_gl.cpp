@@ -1,0 +1,178 @@
+// `ir-gl`: Instant Radiosity with shadow-map visibility on the GL device (headless EGL; llvmpipe
+// here, the vendor's driver on a GPU) — the lecture's "Digression: Shadow Mapping" and
+// "Interleaved Sampling". Stages:
+//
+//   bvh, lights, materials ── vpls (shared with ir: the same parameters give the same VPLs) ──┐
+//                             shadow_maps (one per VPL; one per punctual or directional light) ─┤
+//   gbuffer (rasterised first hits, then the CPU's own surface and material evaluation) ────────┴─ gather ─ filter ─┐
+//   direct (ray-traced next-event estimation; only when light_vpls = false) ────────────────────────────────────────┴─ compose
+//
+// A camera move re-runs gbuffer onward and reuses the VPLs and their shadow maps; a new `clamp`
+// re-runs the gather onward; a new `filter` only the filter.
+#include <cmath>
+
+#include "cpu/path_tracer.h"
+#include "cpu/vpl_gather.h"
+#include "gl/deferred_gather.h"
+#include "gl/device.h"
+#include "gl/raster_hits.h"
+#include "gl/shadow_maps.h"
+#include "methods/recipes.h"
+#include "methods/shadow_map_stages.h"
+#include "methods/vpl_stage.h"
+#include "pipeline/scene_stages.h"
+
+namespace ml {
+namespace {
+
+const std::vector<std::string> kDirectReads = {"width", "height", "camera", "spp", "seed", "max_depth"};
+
+class IrGlStream final : public FrameStream {
+public:
+    explicit IrGlStream(RenderJob& job) : job_(job) {}
+
+    std::optional<Frame> next() override {
+        if (done_) return std::nullopt;
+        done_ = true;
+        RenderJob& job = job_;
+        const Params& p = job.params;
+        const ClampMode clamp_mode = parse_clamp_mode(p.choice("clamp_mode"));
+        const gl::Device& device = gl_device();
+
+        const Staged<Bvh> bvh = bvh_stage(job);
+        const Staged<LightSampler> lights = light_stage(job);
+        const Staged<MaterialTable> materials = material_stage(job);
+        if (lights->empty()) job.stages.skip("light_sampling", "the scene has no light: the image is black");
+        const Staged<VplSet> vpls = vpl_stage(job, bvh, lights, materials);
+        job.throw_if_cancelled();
+        const Staged<VplShadowMaps> maps = vpl_shadow_map_stage(job, bvh, vpls);
+        job.throw_if_cancelled();
+        const Staged<GBuffer> gbuffer = raster_gbuffer_stage(job, bvh, materials);
+        job.throw_if_cancelled();
+
+        std::vector<std::string> gather_reads = {"clamp_mode", "max_depth", "interleave", "shadow_bias"};
+        if (clamp_mode != ClampMode::none) gather_reads.push_back("clamp");
+        const Staged<gl::GatherImages> gathered = job.stages.run<gl::GatherImages>(
+            "gather", gather_reads, {vpls.key, maps.key, gbuffer.key}, [&](StageLog& log) {
+                gl::DeferredGatherSettings s;
+                s.clamp.mode = clamp_mode;
+                s.clamp.c = static_cast<float>(p.number("clamp"));
+                s.clamp.contribution_scale = vpls->light_paths > 0 ? 1.0f / float(vpls->light_paths) : 0.0f;
+                s.max_depth = p.int32("max_depth");
+                s.interleave = p.int32("interleave");
+                s.shadow_bias = static_cast<float>(p.number("shadow_bias"));
+                gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, maps->casters, maps->atlas, s);
+                log.counts["pairs"] = g.pairs;
+                log.bytes = g.bytes();
+                return g;
+            });
+        const Staged<gl::GatherImages> filtered = filter_stage(job, gbuffer, gathered);
+        job.throw_if_cancelled();
+
+        std::shared_ptr<const Accumulation> direct;
+        if (vpls->light_vpls) {
+            job.stages.skip("direct", "light_vpls: the VPLs on the lights carry the direct light");
+        } else {
+            direct = job.stages
+                         .run<Accumulation>("direct", kDirectReads, {bvh.key, lights.key, materials.key},
+                                            [&](StageLog& log) {
+                                                PathTracerSettings s;
+                                                s.max_depth = p.int32("max_depth");
+                                                s.direct_only = true;
+                                                const PathTracer tracer(*job.scene, *bvh, *lights, *materials, s);
+                                                const PinholeCamera camera(job.camera, job.width(), job.height());
+                                                Accumulation acc(job.width(), job.height());
+                                                tracer.render_pass(camera, static_cast<uint64_t>(p.integer("seed")),
+                                                                   0, static_cast<uint32_t>(p.integer("spp")),
+                                                                   p.int32("threads"), acc, std::nullopt, 0, nullptr,
+                                                                   job.cancel.get());
+                                                log.bytes = acc.color.size() * 32;
+                                                return acc;
+                                            })
+                         .value;
+        }
+
+        Frame frame = compose(*gbuffer, *vpls, *gathered, *filtered, direct.get());
+        frame.buffers["shadow_maps"] = maps->image;
+        frame.stats["shadow_maps"] = maps->atlas.casters.size();
+        frame.stats["shadow_map_renders"] = maps->atlas.renders;
+        frame.stats["gl"] = {{"platform", device.info().platform}, {"renderer", device.info().renderer}};
+        return frame;
+    }
+
+private:
+    Frame compose(const GBuffer& g, const VplSet& vpls, const gl::GatherImages& raw, const gl::GatherImages& filtered,
+                  const Accumulation* direct_acc) const {
+        const int w = g.width, h = g.height;
+        const size_t pixels = size_t(w) * h;
+        const float inv_paths = vpls.light_paths > 0 ? 1.0f / float(vpls.light_paths) : 0.0f;
+        std::vector<float> direct(pixels * 3), indirect(pixels * 3), unfiltered(pixels * 3), missing(pixels * 3),
+            color(pixels * 3);
+        const std::vector<float> nee = direct_acc ? direct_acc->mean(direct_acc->color) : std::vector<float>();
+        for (size_t px = 0; px < pixels; ++px) {
+            const Receiver& r = g.receivers[px];
+            for (int c = 0; c < 3; ++c) {
+                const size_t i = 3 * px + c;
+                const float weight = r.segments > 0 ? r.weight[c] * inv_paths : 0.0f;
+                direct[i] = direct_acc ? nee[i]
+                                       : g.emitted[i] + weight * (filtered.shared_direct[i] + filtered.direct[i]);
+                indirect[i] = weight * filtered.clamped[i];
+                unfiltered[i] = weight * raw.clamped[i];
+                missing[i] = weight * (filtered.unclamped[i] - filtered.clamped[i]);
+                color[i] = direct[i] + indirect[i];
+            }
+        }
+        Frame frame;
+        frame.width = w;
+        frame.height = h;
+        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
+        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
+        frame.buffers["color"] = color_buffer;
+        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(direct)));
+        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(indirect)));
+        auto before = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(unfiltered)));
+        before->meta["help"] = "the indirect light before the filter: with interleave n, each pixel of an n x n tile "
+                               "sees 1/n^2 of the VPLs (the structured noise the filter removes)";
+        frame.buffers["indirect_unfiltered"] = before;
+        auto missing_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(missing)));
+        missing_buffer->meta["help"] = "the energy clamping removed: unclamped minus clamped gather of the same VPLs";
+        frame.buffers["missing_energy"] = missing_buffer;
+        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
+        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
+        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+        frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(vpls, vpls.vpls.size(), vpls.light_paths));
+        frame.stats["vpl_count"] = vpls.vpls.size();
+        frame.stats["light_paths"] = vpls.light_paths;
+        frame.stats["gather_pairs"] = raw.pairs;
+        if (direct_acc) frame.stats["spp"] = direct_acc->samples;
+        return frame;
+    }
+
+    RenderJob& job_;
+    bool done_ = false;
+};
+
+Schema ir_gl_schema() {
+    Schema s = common_schema(8);
+    add_vpl_params(s, 256, true);
+    add_shadow_map_params(s);
+    add_interleave_params(s);
+    s.number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
+        .choice("clamp_mode", "distance", clamp_mode_names(),
+                "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
+                "(the lecture); contribution: one VPL adds at most c (luminance) to a pixel; none")
+        .integer("spp", 16, 1, 1 << 16,
+                 "light_vpls = false: samples per pixel of the ray-traced direct light (next-event estimation)");
+    return s;
+}
+
+}  // namespace
+
+Method ir_gl_method() {
+    return {"ir-gl",
+            "Instant Radiosity on the GL device: VPL shadow maps (hemicube or paraboloid), a deferred gather, "
+            "interleaved sampling and the geometry-aware filter",
+            "shadow maps", ir_gl_schema(), [](RenderJob& job) { return std::make_unique<IrGlStream>(job); }};
+}
+
+}  // namespace ml

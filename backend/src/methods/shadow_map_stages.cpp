@@ -1,0 +1,115 @@
+#include "methods/shadow_map_stages.h"
+
+#include "gl/raster_hits.h"
+#include "scene/pinhole_camera.h"
+
+namespace ml {
+
+const gl::Device& gl_device() { return gl::Device::get(); }
+
+Schema& add_shadow_map_params(Schema& s) {
+    return s
+        .choice("shadow_map", "hemicube", {"hemicube", "paraboloid"},
+                "a VPL's hemisphere: a hemicube (five perspective renders, exact) or a paraboloid (Brabec et al. "
+                "2002: one render, distorted where triangles are large)")
+        .integer("shadow_map_resolution", 128, 8, 2048, "texels across one shadow-map tile (even)")
+        .number("shadow_bias", 0.005, 0.0, 1.0,
+                "depth bias relative to the distance, added to a slope term of one texel");
+}
+
+Schema& add_interleave_params(Schema& s) {
+    return s
+        .integer("interleave", 1, 1, 16,
+                 "interleaved sampling (Keller & Heidrich 2001): each pixel of an n x n tile gathers 1/n^2 of the "
+                 "VPLs (1: every pixel all of them)")
+        .choice("filter", "geometry", {"none", "box", "geometry"},
+                "after interleaved sampling: none, an n x n box blur, or the geometry-aware filter that skips "
+                "neighbours across depth and normal discontinuities")
+        .number("depth_tolerance", 0.05, 0.0, 10.0,
+                "geometry filter: the largest relative difference of the distance from the eye")
+        .number("normal_tolerance", 0.9, -1.0, 1.0, "geometry filter: the least cosine between the normals");
+}
+
+std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas) {
+    const int w = atlas.width(), h = atlas.height();
+    std::vector<float> pixels(size_t(w) * h);
+    for (int y = 0; y < h; ++y)  // GL's row 0 is at the bottom
+        std::copy_n(atlas.distances.begin() + size_t(h - 1 - y) * w, w, pixels.begin() + size_t(y) * w);
+    for (float& d : pixels)
+        if (d >= 1e37f) d = 0.0f;  // no surface in that direction: shown as 0
+    auto b = std::make_shared<Buffer>(Buffer::image(w, h, 1, std::move(pixels), "atlas"));
+    static const char* names[] = {"paraboloid", "hemicube", "cube", "orthographic"};
+    nlohmann::ordered_json maps = nlohmann::ordered_json::array();
+    for (size_t i = 0; i < atlas.casters.size(); ++i)
+        maps.push_back({{"projection", names[int(atlas.casters[i].projection)]},
+                        {"first_tile", atlas.first_tile[i]},
+                        {"tiles", gl::tiles_of(atlas.casters[i].projection)}});
+    b->meta["tile"] = atlas.resolution;
+    b->meta["columns"] = atlas.columns;
+    b->meta["rows"] = atlas.rows;
+    b->meta["maps"] = std::move(maps);
+    b->meta["help"] = "distance from each map's centre to the nearest surface (0: none); tiles in rows from the "
+                      "bottom left, a hemicube's front face then its four half side faces two to a tile";
+    return b;
+}
+
+Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls) {
+    const Params& p = job.params;
+    return job.stages.run<VplShadowMaps>(
+        "shadow_maps", {"shadow_map", "shadow_map_resolution"}, {bvh.key, vpls.key}, [&](StageLog& log) {
+            VplShadowMaps m;
+            m.casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(p.choice("shadow_map")));
+            const int resolution = p.int32("shadow_map_resolution");
+            try {
+                m.atlas = gl::render_shadow_maps(*job.scene, bvh.key, m.casters.casters, resolution);
+            } catch (const std::invalid_argument& e) {
+                throw ParamError("shadow_map_resolution", e.what());
+            }
+            m.image = shadow_map_image(m.atlas);
+            log.counts["maps"] = m.atlas.casters.size();
+            log.counts["renders"] = m.atlas.renders;
+            log.counts["gl_ms"] = m.atlas.render_ms;
+            log.bytes = m.atlas.bytes() + m.image->bytes();
+            return m;
+        });
+}
+
+Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials) {
+    const Params& p = job.params;
+    return job.stages.run<GBuffer>(
+        "gbuffer", {"width", "height", "camera", "max_depth"}, {bvh.key, materials.key}, [&](StageLog& log) {
+            const PinholeCamera camera(job.camera, job.width(), job.height());
+            const std::vector<Hit> hits = gl::raster_first_hits(*job.scene, bvh.key, camera);
+            GBuffer g = make_gbuffer(*job.scene, *bvh, *materials, camera, 1, 0, p.int32("max_depth"),
+                                     p.int32("threads"), &hits);
+            size_t valid = 0;
+            for (const Receiver& r : g.receivers) valid += r.segments > 0;
+            log.counts["receivers"] = valid;
+            log.bytes = g.bytes();
+            return g;
+        });
+}
+
+Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
+                                      const Staged<gl::GatherImages>& gathered) {
+    const Params& p = job.params;
+    gl::FilterSettings s;
+    s.filter = gl::parse_filter(p.choice("filter"));
+    s.interleave = p.int32("interleave");
+    if (s.interleave <= 1 || s.filter == gl::Filter::none) {
+        job.stages.skip("filter", s.interleave <= 1 ? "interleave = 1: nothing to filter" : "filter = none");
+        return gathered;
+    }
+    std::vector<std::string> reads = {"filter", "interleave"};
+    if (s.filter == gl::Filter::geometry) reads.insert(reads.end(), {"depth_tolerance", "normal_tolerance"});
+    return job.stages.run<gl::GatherImages>("filter", reads, {gbuffer.key, gathered.key}, [&](StageLog& log) {
+        s.depth_tolerance = static_cast<float>(p.number("depth_tolerance"));
+        s.normal_tolerance = static_cast<float>(p.number("normal_tolerance"));
+        const PinholeCamera camera(job.camera, job.width(), job.height());
+        gl::GatherImages f = gl::filter_interleaved(*gbuffer, *gathered, s, camera.eye());
+        log.bytes = f.bytes();
+        return f;
+    });
+}
+
+}  // namespace ml

@@ -1,0 +1,45 @@
+#pragma once
+// The GL stages the shadow-map methods share (ir-gl, iir, ism): the device, the rasterised
+// G-buffer, the VPLs' shadow maps, and the filter after interleaved sampling; with their parameters.
+#include <memory>
+
+#include "cpu/vpl.h"
+#include "cpu/vpl_gather.h"
+#include "gl/deferred_gather.h"
+#include "gl/device.h"
+#include "gl/shadow_maps.h"
+#include "pipeline/frame.h"
+#include "pipeline/method.h"
+#include "rt/bvh.h"
+#include "scene/surface_point.h"
+
+namespace ml {
+
+// The GL device, or gl::Unavailable saying why there is none (the CPU methods do not need it).
+const gl::Device& gl_device();
+
+// shadow_map (hemicube | paraboloid), shadow_map_resolution, shadow_bias.
+Schema& add_shadow_map_params(Schema& schema);
+// interleave, filter, depth_tolerance, normal_tolerance.
+Schema& add_interleave_params(Schema& schema);
+
+struct VplShadowMaps {
+    gl::VplCasters casters;
+    gl::ShadowMapAtlas atlas;
+    std::shared_ptr<const Buffer> image;  // the `shadow_maps` atlas buffer (row 0 at the top)
+};
+// Reads shadow_map and shadow_map_resolution: a camera move or a new clamp reuses it.
+Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
+
+// The atlas as an image buffer with its layout in meta (tiles, projections).
+std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas);
+
+// The camera's receivers from rasterised first hits (one per pixel, at its centre), continued
+// through mirrors by rays: reads width, height, camera, max_depth.
+Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials);
+
+// The filter after interleaved sampling: reads filter, interleave and the tolerances.
+Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
+                                      const Staged<gl::GatherImages>& gathered);
+
+}  // namespace ml

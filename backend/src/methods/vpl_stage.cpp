@@ -1,0 +1,65 @@
+#include "methods/vpl_stage.h"
+
+#include "cpu/vpl_tracer.h"
+
+namespace ml {
+
+namespace {
+const std::vector<std::string> kVplReads = {"vpls",     "sequence",   "seed",       "max_depth",
+                                            "rr_depth", "light_vpls", "glossy_vpls"};
+}
+
+Schema& add_vpl_params(Schema& s, long long default_vpls, bool default_light_vpls) {
+    return s.integer("vpls", default_vpls, 1, 1 << 22, "target number of VPLs (stats: vpl_count, light_paths)")
+        .choice("sequence", "halton", {"halton", "random"},
+                "numbers of the light paths: a scrambled Halton sequence (Keller 1997) or independent random")
+        .boolean("light_vpls", default_light_vpls,
+                 "VPLs on the lights carry the direct light (Keller 1997); otherwise next-event estimation")
+        .boolean("glossy_vpls", true,
+                 "glossy VPLs radiate their BRDF lobe (false: their whole albedo diffusely, as Mitsuba 0.6's vpl)")
+        .integer("rr_depth", 5, 1, 100000, "Russian roulette from this path length on (light paths, residual paths)");
+}
+
+Staged<VplSet> vpl_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                         const Staged<MaterialTable>& materials) {
+    const Params& p = job.params;
+    return job.stages.run<VplSet>("vpls", kVplReads, {bvh.key, lights.key, materials.key}, [&](StageLog& log) {
+        VplTracerSettings s;
+        s.target_vpls = static_cast<uint32_t>(p.integer("vpls"));
+        s.sequence = p.choice("sequence") == "random" ? VplSequence::random : VplSequence::halton;
+        s.seed = static_cast<uint64_t>(p.integer("seed"));
+        s.max_depth = p.int32("max_depth");
+        s.rr_depth = p.int32("rr_depth");
+        s.light_vpls = p.boolean("light_vpls");
+        s.glossy_vpls = p.boolean("glossy_vpls");
+        s.threads = p.int32("threads");
+        VplTraceStats stats;
+        VplSet set = trace_vpls(*job.scene, *bvh, *lights, *materials, s, &stats);
+        log.counts["vpl_count"] = set.vpls.size();
+        log.counts["light_paths"] = set.light_paths;
+        log.counts["glossy"] = set.glossy.size();
+        log.counts["rays"] = stats.rays;
+        log.counts["pilot_paths"] = stats.pilot_paths;
+        log.bytes = set.bytes();
+        return set;
+    });
+}
+
+Buffer vpl_points_buffer(const VplSet& set, size_t count, uint32_t paths) {
+    std::vector<std::string> names = {"x", "y", "z", "nx", "ny", "nz", "r", "g", "b", "kind", "bounce", "light", "path"};
+    std::vector<std::vector<float>> columns(names.size(), std::vector<float>(count));
+    const float scale = paths > 0 ? 1.0f / float(paths) : 0.0f;
+    for (size_t i = 0; i < count; ++i) {
+        const Vpl& v = set.vpls[i];
+        const float row[] = {v.position.x, v.position.y, v.position.z, v.normal.x, v.normal.y, v.normal.z,
+                             v.power.x * scale, v.power.y * scale, v.power.z * scale, float(v.kind),
+                             float(v.bounce), float(v.light), float(v.path)};
+        for (size_t c = 0; c < names.size(); ++c) columns[c][i] = row[c];
+    }
+    Buffer b = Buffer::table("points", std::move(names), std::move(columns));
+    b.meta["help"] = "VPLs: position, normal, power (W in this image: the particle weight over the light paths), "
+                     "kind 0 diffuse / 1 glossy, bounce 0 = on a light, source light, light path";
+    return b;
+}
+
+}  // namespace ml

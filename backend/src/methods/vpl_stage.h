@@ -1,0 +1,25 @@
+#pragma once
+// The VPL stage every VPL method shares (the lecture's "VPL Tracing": photon tracing from the
+// lights), its parameters, and its `vpls` buffer. It reads nothing of the camera or the image, so
+// every view reuses it, and the same parameters give the same VPLs (the same stage key) whichever
+// method asks: `ir` and `ir-gl` gather exactly the same VPLs.
+#include "cpu/vpl.h"
+#include "lights/light_sampler.h"
+#include "pipeline/frame.h"
+#include "pipeline/method.h"
+#include "rt/bvh.h"
+#include "scene/surface_point.h"
+
+namespace ml {
+
+// vpls, sequence, light_vpls, glossy_vpls, rr_depth (seed and max_depth are common_schema's).
+Schema& add_vpl_params(Schema& schema, long long default_vpls, bool default_light_vpls);
+
+Staged<VplSet> vpl_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                         const Staged<MaterialTable>& materials);
+
+// The first `count` VPLs as points: position, normal, power in the image's units, kind, bounce,
+// light, path (the UI's 3D view).
+Buffer vpl_points_buffer(const VplSet& set, size_t count, uint32_t paths);
+
+}  // namespace ml

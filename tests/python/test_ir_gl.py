@@ -1,0 +1,185 @@
+"""`ir-gl`: Instant Radiosity with shadow-map visibility on the GL device (issue: headless EGL raster
+backend). Its VPLs are `ir`'s (same parameters, same VPL stage), so with interleaving off the two
+differ only in V: rays against shadow maps."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import manylights as ml
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENES = ROOT / "scenes"
+SIZE = {"width": 96, "height": 72}
+SAME_VPLS = {"vpls": 256, "seed": 3, "light_vpls": True, "clamp_mode": "distance", "clamp": 0.1}
+
+
+def mean_relative_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """sum |a - b| / sum b over all pixels and channels: the mean absolute difference relative to
+    the image's mean (a per-pixel ratio would divide by the dark pixels' noise)."""
+    return float(np.abs(a.astype(np.float64) - b).sum() / max(b.astype(np.float64).sum(), 1e-30))
+
+
+def indirect(frame: ml.Frame) -> np.ndarray:
+    return frame.buffers["indirect"]
+
+
+def stage_status(frame: ml.Frame) -> dict[str, str]:
+    return {name: stage["status"] for name, stage in frame.stats["stages"].items()}
+
+
+@pytest.fixture(scope="module")
+def tessellated(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
+    out = tmp_path_factory.mktemp("tessellated")
+    generator.cornell_box(subdivisions=24).write(out)
+    return ml.Session(str(out / "cornell-box.gltf"))
+
+
+def test_ir_gl_matches_ir_with_the_same_vpls(cornell: ml.Session) -> None:
+    ray = cornell.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1})
+    gl = cornell.render("ir-gl", **{**SIZE, **SAME_VPLS, "interleave": 1})
+    assert gl.stats["vpl_count"] == ray.stats["vpl_count"]
+    assert gl.stats["stages"]["vpls"]["status"] == "reused"  # the very VPLs `ir` traced
+    assert gl.stats["nonfinite"] == 0
+    difference = mean_relative_difference(indirect(gl), indirect(ray))
+    assert difference < 0.03, difference
+    # the direct light of the light VPLs, through the lights' own VPL maps
+    assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
+
+
+def test_spot_light_direct_light_through_its_cube_map() -> None:
+    session = ml.Session(str(SCENES / "cornell-spot.gltf"))
+    ray = session.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1})
+    gl = session.render("ir-gl", **{**SIZE, **SAME_VPLS})
+    assert gl.stats["stages"]["shadow_maps"]["maps"] == ray.stats["vpl_count"] - ray.stats["light_paths"] + 1
+    assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
+    assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03
+
+
+def test_paraboloid_and_hemicube_agree_on_small_triangles(tessellated: ml.Session) -> None:
+    hemi = tessellated.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "hemicube"})
+    para = tessellated.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "paraboloid"})
+    assert mean_relative_difference(indirect(para), indirect(hemi)) < 0.03
+
+
+def test_paraboloid_distortion_is_measurable_on_large_triangles(cornell: ml.Session,
+                                                                tessellated: ml.Session) -> None:
+    """The Cornell box's walls are two triangles each: a paraboloid map draws them in the wrong place."""
+    def gap(session: ml.Session) -> float:
+        hemi = session.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "hemicube"})
+        para = session.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "paraboloid"})
+        return mean_relative_difference(indirect(para), indirect(hemi))
+
+    coarse, fine = gap(cornell), gap(tessellated)
+    assert coarse > 0.03 and coarse > 3 * fine, (coarse, fine)
+
+
+def test_interleaving_with_the_filter_is_closer_than_without(cornell: ml.Session) -> None:
+    full = indirect(cornell.render("ir-gl", **{**SIZE, **SAME_VPLS, "interleave": 1}))
+    raw = cornell.render("ir-gl", **{**SIZE, **SAME_VPLS, "interleave": 4, "filter": "geometry"})
+    unfiltered = raw.buffers["indirect_unfiltered"]
+    filtered = indirect(raw)
+    assert mean_relative_difference(filtered, full) < 0.5 * mean_relative_difference(unfiltered, full)
+
+
+@pytest.fixture(scope="module")
+def dark_block(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
+    """The Cornell box with an almost black tall block (albedo 0.01) in front of the bright walls: across
+    its silhouettes the indirect light jumps seventy-fold, so whatever a filter mixes in shows."""
+    out = tmp_path_factory.mktemp("dark_block")
+    generator.cornell_box().write(out)
+    path = out / "cornell-box.gltf"
+    doc = json.loads(path.read_text())
+    doc["materials"].append({"name": "dark", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
+                                                                     "metallicFactor": 0.0, "roughnessFactor": 1.0},
+                             "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}})
+    block = next(m for m in doc["meshes"] if m["name"] == "tall_block")
+    for primitive in block["primitives"]:
+        primitive["material"] = len(doc["materials"]) - 1
+    path.write_text(json.dumps(doc))
+    return ml.Session(str(path))
+
+
+def test_the_geometry_filter_keeps_depth_edges_sharp(dark_block: ml.Session) -> None:
+    """On the dark block's pixels next to its silhouettes, a box blur brings in the walls' light;
+    the geometry-aware filter, which skips neighbours across depth and normal discontinuities, does not."""
+    params = {**SIZE, **SAME_VPLS, "interleave": 4}
+    full = dark_block.render("ir-gl", **{**params, "interleave": 1})
+    box = indirect(dark_block.render("ir-gl", **{**params, "filter": "box"}))
+    geometry = indirect(dark_block.render("ir-gl", **{**params, "filter": "geometry"}))
+    dark = full.buffers["albedo"][..., 1] < 0.05
+    depth = full.buffers["depth"][..., 0]
+    jump = np.zeros_like(dark)
+    for axis in (0, 1):
+        step = np.abs(np.diff(depth, axis=axis)) > 0.05 * np.median(depth)
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (1, 0)
+        jump |= np.pad(step, pad)
+        pad[axis] = (0, 1)
+        jump |= np.pad(step, pad)
+    near_edge = dark & jump
+    for _ in range(1):  # and their neighbours on the block
+        near_edge |= dark & (np.roll(near_edge, 1, 0) | np.roll(near_edge, -1, 0) | np.roll(near_edge, 1, 1)
+                             | np.roll(near_edge, -1, 1))
+    assert near_edge.sum() >= 20
+    reference = indirect(full)[near_edge]
+    box_error = np.abs(box[near_edge] - reference).mean()
+    geometry_error = np.abs(geometry[near_edge] - reference).mean()
+    assert geometry_error < 0.25 * box_error, (geometry_error, box_error)
+
+
+def test_a_camera_move_reuses_vpls_and_shadow_maps_and_a_clamp_change_only_the_gather(cornell: ml.Session) -> None:
+    params = {**SIZE, **SAME_VPLS, "vpls": 64, "seed": 11, "interleave": 2}
+    cornell.render("ir-gl", **params)
+    camera = {"eye": [0.278, 0.3, -0.7], "target": [0.278, 0.27, 0.28], "up": [0, 1, 0], "yfov_deg": 40.0}
+    moved = stage_status(cornell.render("ir-gl", **{**params, "camera": camera}))
+    assert moved["vpls"] == "reused" and moved["shadow_maps"] == "reused"
+    assert moved["gbuffer"] == "ran" and moved["gather"] == "ran"
+    clamped = stage_status(cornell.render("ir-gl", **{**params, "clamp": 0.05}))
+    assert clamped["vpls"] == clamped["shadow_maps"] == clamped["gbuffer"] == "reused"
+    assert clamped["gather"] == "ran" and clamped["filter"] == "ran"
+    refiltered = stage_status(cornell.render("ir-gl", **{**params, "clamp": 0.05, "filter": "box"}))
+    assert refiltered["gather"] == "reused" and refiltered["filter"] == "ran"
+
+
+def test_buffers(cornell: ml.Session) -> None:
+    frame = cornell.render("ir-gl", **{**SIZE, "vpls": 32, "interleave": 2})
+    atlas = frame.buffers["shadow_maps"]
+    info = frame.buffer_info["shadow_maps"]
+    assert info["kind"] == "atlas" and info["meta"]["tile"] == 128
+    assert len(info["meta"]["maps"]) == frame.stats["shadow_maps"]
+    assert atlas.max() > 0.0
+    for name in ("color", "direct", "indirect", "indirect_unfiltered", "missing_energy", "albedo", "normal", "depth",
+                 "vpls"):
+        assert name in frame.buffers
+    assert frame.stats["nonfinite"] == 0
+    assert frame.stats["gl"]["renderer"]
+
+
+def test_too_large_an_atlas_names_the_parameter(cornell: ml.Session) -> None:
+    with pytest.raises(ml.ParameterError) as error:
+        cornell.render("ir-gl", **{**SIZE, "vpls": 4096, "shadow_map_resolution": 2048})
+    assert error.value.field == "shadow_map_resolution"
+
+
+def test_without_egl_the_gl_methods_fail_clearly_and_the_cpu_methods_work() -> None:
+    script = (
+        "import manylights as ml\n"
+        f"s = ml.Session({str(SCENES / 'cornell-box.gltf')!r})\n"
+        "assert s.render('direct', width=8, height=8).stats['nonfinite'] == 0\n"
+        "try:\n"
+        "    s.render('ir-gl', width=8, height=8)\n"
+        "except Exception as e:\n"
+        "    print(type(e).__name__, e)\n"
+    )
+    env = {**os.environ, "__EGL_VENDOR_LIBRARY_FILENAMES": "/nonexistent/egl_vendor.json"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("DeviceUnavailableError no headless OpenGL 4.5 context could be made"), out.stdout
