@@ -62,7 +62,7 @@ def caching(scene: Path, params: dict[str, Any], repeats: int) -> dict[str, Any]
     session = ml.Session(str(scene))
     session.render("ir-gl", **params)
     clamps = iter(np.linspace(0.05, 0.2, repeats))
-    clamp_s, clamp_frame = best_of(repeats, lambda: timed(session, "ir-gl", **{**params, "clamp": float(next(clamps))}))
+    clamp_s, clamp_frame = best_of(repeats, lambda: timed(session, "ir-gl", {**params, "clamp": float(next(clamps))}))
     camera = session.scene_data()["camera"]
     steps = iter(range(1, repeats + 1))
 
@@ -70,7 +70,7 @@ def caching(scene: Path, params: dict[str, Any], repeats: int) -> dict[str, Any]
         eye = list(camera["eye"])
         eye[0] += 0.002 * next(steps) * float(np.linalg.norm(np.subtract(camera["target"], camera["eye"])))
         view = {"eye": eye, "target": list(camera["target"]), "up": list(camera["up"]), "yfov_deg": camera["yfov_deg"]}
-        return timed(session, "ir-gl", **{**params, "camera": view})
+        return timed(session, "ir-gl", {**params, "camera": view})
 
     move_s, move_frame = best_of(repeats, moved)
     return {
@@ -104,7 +104,8 @@ def shadow_map_generation(scene: Path, params: dict[str, Any], repeats: int) -> 
 def versus_ir(scene: str, params: dict[str, Any], reference: np.ndarray | None) -> dict[str, Any]:
     """Equal VPL count: the same VPLs, ray-traced versus shadow-mapped visibility, each cold."""
     path = make_reference.scene_path(scene)
-    ray_s, ray = timed(ml.Session(str(path)), "ir", {**params, "gather_spp": 1})
+    shared = {k: v for k, v in params.items() if k != "interleave"}  # ir has no interleaving
+    ray_s, ray = timed(ml.Session(str(path)), "ir", {**shared, "gather_spp": 1})
     gl_s, gl = timed(ml.Session(str(path)), "ir-gl", params)
     out: dict[str, Any] = {"ir_ms": round(ray_s * 1e3, 1), "ir_gl_ms": round(gl_s * 1e3, 1),
                            "ir_over_ir_gl_time": round(ray_s / gl_s, 2)}

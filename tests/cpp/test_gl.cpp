@@ -216,7 +216,7 @@ TEST(GlShadowMaps, AnAtlasLargerThanTheDeviceAllowsIsAClearError) {
         gl::render_shadow_maps(floor, 7, casters, 2048);
         FAIL() << "expected an error";
     } catch (const std::invalid_argument& e) {
-        EXPECT_NE(std::string(e.what()).find("shadow_map_resolution"), std::string::npos);
+        EXPECT_NE(std::string(e.what()).find("shadow_map_res"), std::string::npos);
     }
 }
 

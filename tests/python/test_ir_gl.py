@@ -165,8 +165,8 @@ def test_buffers(cornell: ml.Session) -> None:
 
 def test_too_large_an_atlas_names_the_parameter(cornell: ml.Session) -> None:
     with pytest.raises(ml.ParameterError) as error:
-        cornell.render("ir-gl", **{**SIZE, "vpls": 4096, "shadow_map_resolution": 2048})
-    assert error.value.field == "shadow_map_resolution"
+        cornell.render("ir-gl", **{**SIZE, "vpls": 4096, "shadow_map_res": 2048})
+    assert error.value.field == "shadow_map_res"
 
 
 def test_without_egl_the_gl_methods_fail_clearly_and_the_cpu_methods_work() -> None:

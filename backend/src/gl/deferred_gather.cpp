@@ -264,7 +264,10 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         glUniform1f(p.uniform("shadow_bias"), s.shadow_bias);
         glUniform1i(p.uniform("atlas_columns"), std::max(1, atlas.columns));
         glUniform1i(p.uniform("map_resolution"), std::max(2, atlas.resolution));
-        if (pixels > 0) glDispatchCompute(GLuint((g.width + 7) / 8), GLuint((g.height + 7) / 8), 1);
+        // One layer of workgroups per VPL subset, each over the subset's pixels (every n-th).
+        const int n = s.interleave;
+        const GLuint gx = GLuint(((g.width + n - 1) / n + 7) / 8), gy = GLuint(((g.height + n - 1) / n + 7) / 8);
+        if (pixels > 0) glDispatchCompute(gx, gy, GLuint(n * n));
         glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
         glGetNamedBufferSubData(sum_buffer.id(), 0, GLsizeiptr(sums.size() * sizeof(float)), sums.data());
         check("the deferred gather");

@@ -63,7 +63,7 @@ void set3(const Program& program, const char* name, vec3 v) { glUniform3f(progra
 ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
                                   int resolution) {
     if (resolution < 2 || resolution % 2 != 0)
-        throw std::invalid_argument("shadow_map_resolution must be an even number of at least 2");
+        throw std::invalid_argument("shadow_map_res must be an even number of at least 2");
     static std::atomic<uint64_t> serials{0};
     ShadowMapAtlas atlas;
     atlas.serial = ++serials;
@@ -83,7 +83,7 @@ ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::v
     Device& device = Device::get();
     const int max_size = device.info().max_texture_size;
     if (atlas.width() > max_size || atlas.height() > max_size)
-        throw std::invalid_argument("shadow_map_resolution " + std::to_string(resolution) + " with " +
+        throw std::invalid_argument("shadow_map_res " + std::to_string(resolution) + " with " +
                                     std::to_string(tiles) + " tiles needs a " + std::to_string(atlas.width()) + "x" +
                                     std::to_string(atlas.height()) + " atlas, larger than the device's " +
                                     std::to_string(max_size) + ": use fewer VPLs or a lower resolution");

@@ -12,7 +12,7 @@ Schema& add_shadow_map_params(Schema& s) {
         .choice("shadow_map", "hemicube", {"hemicube", "paraboloid"},
                 "a VPL's hemisphere: a hemicube (five perspective renders, exact) or a paraboloid (Brabec et al. "
                 "2002: one render, distorted where triangles are large)")
-        .integer("shadow_map_resolution", 128, 8, 2048, "texels across one shadow-map tile (even)")
+        .integer("shadow_map_res", 128, 8, 2048, "texels across one shadow-map tile (even)")
         .number("shadow_bias", 0.005, 0.0, 1.0,
                 "depth bias relative to the distance, added to a slope term of one texel");
 }
@@ -56,14 +56,14 @@ std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas) 
 Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls) {
     const Params& p = job.params;
     return job.stages.run<VplShadowMaps>(
-        "shadow_maps", {"shadow_map", "shadow_map_resolution"}, {bvh.key, vpls.key}, [&](StageLog& log) {
+        "shadow_maps", {"shadow_map", "shadow_map_res"}, {bvh.key, vpls.key}, [&](StageLog& log) {
             VplShadowMaps m;
             m.casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(p.choice("shadow_map")));
-            const int resolution = p.int32("shadow_map_resolution");
+            const int resolution = p.int32("shadow_map_res");
             try {
                 m.atlas = gl::render_shadow_maps(*job.scene, bvh.key, m.casters.casters, resolution);
             } catch (const std::invalid_argument& e) {
-                throw ParamError("shadow_map_resolution", e.what());
+                throw ParamError("shadow_map_res", e.what());
             }
             m.image = shadow_map_image(m.atlas);
             log.counts["maps"] = m.atlas.casters.size();

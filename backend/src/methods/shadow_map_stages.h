@@ -18,7 +18,7 @@ namespace ml {
 // The GL device, or gl::Unavailable saying why there is none (the CPU methods do not need it).
 const gl::Device& gl_device();
 
-// shadow_map (hemicube | paraboloid), shadow_map_resolution, shadow_bias.
+// shadow_map (hemicube | paraboloid), shadow_map_res, shadow_bias.
 Schema& add_shadow_map_params(Schema& schema);
 // interleave, filter, depth_tolerance, normal_tolerance.
 Schema& add_interleave_params(Schema& schema);
@@ -28,7 +28,7 @@ struct VplShadowMaps {
     gl::ShadowMapAtlas atlas;
     std::shared_ptr<const Buffer> image;  // the `shadow_maps` atlas buffer (row 0 at the top)
 };
-// Reads shadow_map and shadow_map_resolution: a camera move or a new clamp reuses it.
+// Reads shadow_map and shadow_map_res: a camera move or a new clamp reuses it.
 Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
 
 // The atlas as an image buffer with its layout in meta (tiles, projections).

@@ -4,18 +4,6 @@ layout(binding = 0) uniform sampler2D atlas;
 uniform int atlas_columns;
 uniform int map_resolution;
 
-// (a, b, c, t_lo, tile, row0, rows) of faces_of(): hemicube 0..4, cube 5..10.
-const vec3 kFaceA[11] = vec3[](vec3(0,0,1), vec3(1,0,0), vec3(-1,0,0), vec3(0,1,0), vec3(0,-1,0),
-                               vec3(1,0,0), vec3(-1,0,0), vec3(0,1,0), vec3(0,-1,0), vec3(0,0,1), vec3(0,0,-1));
-const vec3 kFaceB[11] = vec3[](vec3(1,0,0), vec3(0,1,0), vec3(0,-1,0), vec3(-1,0,0), vec3(1,0,0),
-                               vec3(0,1,0), vec3(0,-1,0), vec3(-1,0,0), vec3(1,0,0), vec3(1,0,0), vec3(-1,0,0));
-const vec3 kFaceC[11] = vec3[](vec3(0,1,0), vec3(0,0,1), vec3(0,0,1), vec3(0,0,1), vec3(0,0,1),
-                               vec3(0,0,1), vec3(0,0,1), vec3(0,0,1), vec3(0,0,1), vec3(0,1,0), vec3(0,1,0));
-const float kFaceTlo[11] = float[](-1, 0, 0, 0, 0, -1, -1, -1, -1, -1, -1);
-const int kFaceTile[11] = int[](0, 1, 1, 2, 2, 0, 1, 2, 3, 4, 5);
-const int kFaceRow0[11] = int[](0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0);
-const int kFaceRows[11] = int[](2, 1, 1, 1, 1, 2, 2, 2, 2, 2, 2);
-
 float fetch(int tile, vec2 st, float t_lo, int row0, int rows) {
     const int half_res = map_resolution / 2;
     const vec2 uv = vec2((st.x + 1.0) * 0.5 * float(map_resolution),
@@ -36,14 +24,21 @@ float stored_distance(ShadowMap m, vec3 offset) {
         return fetch(first, d.xy / (1.0 + max(d.z, 0.0)), -1.0, 0, 2);
     }
     if (projection == 3) return fetch(first, l.xy / m.b.w, -1.0, 0, 2);  // orthographic
-    // hemicube or cube: the face that l points at most directly
-    const int lo = projection == 1 ? 0 : 5, hi = projection == 1 ? 5 : 11;
-    int face = lo;
-    float best = -1e30;
-    for (int f = lo; f < hi; ++f) {
-        const float w = dot(l, kFaceA[f]);
-        if (w > best) { best = w; face = f; }
-    }
-    const vec2 st = vec2(dot(l, kFaceB[face]), dot(l, kFaceC[face])) / max(best, 1e-30);
-    return fetch(first + kFaceTile[face], st, kFaceTlo[face], kFaceRow0[face], kFaceRows[face]);
+    // hemicube or cube: the face that l points at most directly, with faces_of()'s axes, chosen by
+    // selects and fetched once (on a SIMD CPU driver both sides of a branch run, and a table indexed
+    // per pixel is a gather per lane)
+    const vec3 a = abs(l);
+    const bool cube = projection == 2;
+    const bool z_face = a.z >= a.x && a.z >= a.y && (l.z > 0.0 || cube);
+    const bool x_face = !z_face && a.x >= a.y;
+    const float w = z_face ? a.z : x_face ? a.x : a.y;
+    const vec2 st = (z_face ? vec2(l.z > 0.0 ? l.x : -l.x, l.y)
+                     : x_face ? vec2(l.x > 0.0 ? l.y : -l.y, l.z)
+                              : vec2(l.y > 0.0 ? -l.x : l.x, l.z)) / max(w, 1e-30);
+    const bool positive = z_face ? l.z > 0.0 : x_face ? l.x > 0.0 : l.y > 0.0;
+    const int cube_tile = (z_face ? 4 : x_face ? 0 : 2) + (positive ? 0 : 1);
+    const int hemi_tile = z_face ? 0 : x_face ? 1 : 2;
+    const bool half_face = !cube && !z_face;
+    return fetch(first + (cube ? cube_tile : hemi_tile), st, half_face ? 0.0 : -1.0, half_face && !positive ? 1 : 0,
+                 half_face ? 1 : 2);
 }
