@@ -13,18 +13,20 @@ PY        := $(VENV)/bin/python
 PIP       := $(PY) -m pip --disable-pip-version-check
 BUILD_DIR := build/py
 # npm projects installed with `npm ci` when their package-lock.json changed (absent ones are skipped)
-NODE_DIRS := tools/gltf-validate web
+NODE_DIRS := tools/gltf-validate web tests/web
 # where `make run` serves; the container sets ML_HOST=0.0.0.0 (its port is published on the host's loopback)
 ML_HOST   ?= 127.0.0.1
 ML_PORT   ?= 8000
 # arguments for every benchmark script, e.g. `make bench BENCH_ARGS=--quick`
 BENCH_ARGS ?=
+# how long `make fuzz` fuzzes the glTF loader (`make test` runs it for ~20 s, tests/python/test_fuzz_gltf.py)
+FUZZ_SECONDS ?= 300
 
 CMAKE_BUILD_PARALLEL_LEVEL ?= 2
 export CMAKE_GENERATOR := Ninja
 export CMAKE_BUILD_PARALLEL_LEVEL
 
-.PHONY: deps system-deps venv node-deps bench-deps build test ctest pytest run bench clean distclean
+.PHONY: deps system-deps venv node-deps web-ui bench-deps build test ctest pytest run bench fuzz clean distclean
 
 ## deps: Debian packages, the .venv with requirements.txt, the npm packages of the tools
 deps: system-deps venv node-deps
@@ -46,12 +48,20 @@ node-deps: system-deps
 	    npm ci --prefix $$d --no-audit --no-fund && cp $$d/package-lock.json $$d/node_modules/.ml-stamp; fi; \
 	done
 
+## web-ui: the browser UI, built into web/dist (the server serves it at /); again only when web/ changed
+web-ui: node-deps
+	@if [ -f web/package.json ]; then \
+	  stamp="$$(cd web && find index.html package-lock.json tsconfig.json vite.config.ts src -type f -print0 | sort -z | xargs -0 sha1sum | sha1sum)"; \
+	  if [ ! -f web/dist/index.html ] || [ "$$stamp" != "$$(cat web/dist/.build-stamp 2>/dev/null)" ]; then \
+	    npm --prefix web run build && echo "$$stamp" > web/dist/.build-stamp; fi; \
+	fi
+
 bench-deps: venv
 	@if ! cmp -s requirements-bench.txt $(VENV)/.requirements-bench.stamp; then \
 	  $(PIP) install -r requirements-bench.txt && cp requirements-bench.txt $(VENV)/.requirements-bench.stamp; fi
 
 ## build: the C++ core, the Python module `manylights` (into the .venv) and the C++ tests, in build/py
-build: deps
+build: deps web-ui
 	$(PIP) install --no-build-isolation --no-deps $(if $(V),-v,) ./backend
 	@# the procedural scenes, where a checkout lacks them (generate.py writes the same bytes every time)
 	@if [ -f scenes/generate.py ] && [ ! -f scenes/cornell-box.gltf ]; then $(PY) scenes/generate.py; fi
@@ -91,9 +101,14 @@ bench: build bench-deps
 	  echo "== $$f"; $(PY) "$$f" $(BENCH_ARGS) || rc=1; \
 	done; exit $$rc
 
+## fuzz: the glTF loader under libFuzzer (clang, ASan + UBSan) in build/fuzz for FUZZ_SECONDS; crash inputs land
+## in build/fuzz/crashes/ (fix the loader, then commit the input to tests/fuzz/regressions/)
+fuzz: deps
+	$(PY) tests/fuzz/run.py --seconds $(FUZZ_SECONDS)
+
 ## clean: build and output folders; distclean also the .venv and npm folders
 clean:
-	rm -rf build out
+	rm -rf build out web/dist
 
 distclean: clean
 	rm -rf $(VENV) $(addsuffix /node_modules,$(NODE_DIRS))

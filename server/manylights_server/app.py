@@ -20,6 +20,7 @@ from .render import descriptor
 from .services import VERSION, Services
 from .settings import Settings
 from .stream import StreamConnection
+from .webfiles import add_web_files
 
 log = logging.getLogger("manylights_server")
 
@@ -158,6 +159,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     render_responses: dict[int | str, dict[str, Any]] = {
         200: {"description": "the image (png, exr) or stats and buffer descriptors (json)",
               "content": {"image/png": {}, "image/x-exr": {}, "application/json": {}}},
+        400: {"model": ErrorBody, "description": "the body is not JSON"},
+        413: {"model": ErrorBody, "description": "the body is larger than the server's limit"},
         **ERRORS,
     }
 
@@ -217,12 +220,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             schema = get_openapi(title=app.title, version=app.version, description=app.description,
                                  routes=app.routes, tags=None)
             schema.setdefault("components", {}).setdefault("schemas", {}).update(services.methods.json_schemas())
+            # validation_error above answers every 422 as ErrorBody, not as FastAPI's HTTPValidationError
+            for operation in (op for path in schema.get("paths", {}).values() for op in path.values()):
+                invalid = operation.get("responses", {}).get("422", {})
+                content = invalid.get("content", {}).get("application/json", {})
+                if content.get("schema", {}).get("$ref", "").endswith("/HTTPValidationError"):
+                    content["schema"] = {"$ref": "#/components/schemas/ErrorBody"}
             app.openapi_schema = schema
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
 
     # --- the web UI -------------------------------------------------------------------------------
+    add_web_files(app, settings)  # /files/... and the listings of references and benchmark reports
     web = settings.web_dir.resolve()
     if (web / "index.html").is_file():
         app.mount("/", StaticFiles(directory=web, html=True), name="web")

@@ -24,6 +24,8 @@ class Settings(BaseSettings):
     uploads_dir: Path | None = Field(default=None, description="uploaded scenes; None: a temporary folder per process")
     lessons_dir: Path = Path("lessons")
     web_dir: Path = Path("web/dist")
+    reference_dir: Path = Field(default=Path("out/reference"), description="cached pt references, shown by the web UI")
+    bench_dir: Path = Field(default=Path("out/bench"), description="benchmark reports, plotted by the web UI")
 
     # limits of one render; they lower the method schemas' ranges of the shared parameter names
     max_resolution: int = Field(default=1024, ge=1, description="largest width and height")

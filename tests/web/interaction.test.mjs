@@ -1,0 +1,148 @@
+// Interacting with a step: a slider brings a new frame, the A/B wipe and the difference view change
+// their pixels, the keys step through the lesson, pick the large panel and change the exposure.
+import assert from "node:assert/strict";
+import { after, before, test } from "node:test";
+import { BASE, canvasStats, launch, openPage, waitForStep } from "./browser.mjs";
+
+const TIMEOUT_MS = 30000;
+let browser;
+let page;
+let errors;
+
+async function open(hash) {
+  await page.evaluate((h) => (window.location.hash = h), hash);
+  await page.waitForSelector(`.step-page[data-step="${hash.split("/")[2]}"]`);
+  await waitForStep(page, TIMEOUT_MS);
+}
+
+async function liveData() {
+  return page.locator(".live").evaluate((live) => ({ ...live.dataset }));
+}
+
+before(async () => {
+  browser = await launch();
+  ({ page, errors } = await openPage(browser));
+  await page.goto(`${BASE}/#/`);
+  await page.waitForSelector(".lesson-card");
+});
+
+after(async () => {
+  await browser?.close();
+  assert.deepEqual(errors, [], "console errors");
+});
+
+test("moving a slider brings a new frame", async () => {
+  await open("#/01-path-integral/three-point");
+  const image = page.locator('.panel-card[data-panel="image"] .image-canvas');
+  const before = await liveData();
+  const pixels = await canvasStats(image);
+  const slider = page.locator('.control[data-param="max_depth"] input[type="range"]');
+  await slider.focus();
+  for (let i = 0; i < 5; i++) await page.keyboard.press("ArrowLeft");
+  await page.waitForFunction(
+    (generation) => {
+      const live = document.querySelector(".live");
+      return Number(live.dataset.generation) > generation && Number(live.dataset.frames) > 0 && live.dataset.state === "done";
+    },
+    Number(before.generation),
+    { timeout: TIMEOUT_MS },
+  );
+  assert.equal(await page.locator('.control[data-param="max_depth"] output').innerText(), "3");
+  const after = await canvasStats(image);
+  assert.notEqual(after.hash, pixels.hash, "the image did not change");
+});
+
+test("the A/B wipe changes pixels when dragged", async () => {
+  await open("#/01-path-integral/measurement");
+  await page.waitForFunction(() => document.querySelector('.panel-card[data-panel="reference-wipe"] .panel-content').dataset.note === "", null, { timeout: TIMEOUT_MS });
+  const canvas = page.locator('.panel-card[data-panel="reference-wipe"] .image-canvas');
+  const before = await canvasStats(canvas);
+  const box = await canvas.boundingBox();
+  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.1, box.y + box.height / 2, { steps: 4 });
+  await page.mouse.up();
+  await page.waitForFunction(() => Number(document.querySelector(".wipe-panel").dataset.wipe) < 0.2);
+  await page.waitForTimeout(100);
+  const moved = await canvasStats(canvas);
+  assert.notEqual(moved.hash, before.hash, "the wipe did not change the image");
+});
+
+test("the difference view changes pixels with its range and mode", async () => {
+  await open("#/01-path-integral/measurement");
+  const card = page.locator('.panel-card[data-panel="difference"]');
+  const canvas = card.locator(".image-canvas");
+  const before = await canvasStats(canvas);
+  await card.locator("button", { hasText: "−" }).click();
+  await page.waitForFunction(() => document.querySelector(".difference-panel").dataset.zoom === "-1");
+  await page.waitForTimeout(100);
+  const finer = await canvasStats(canvas);
+  assert.notEqual(finer.hash, before.hash, "a finer range did not change the image");
+  await card.locator("select").selectOption("relative");
+  await page.waitForTimeout(150);
+  const relative = await canvasStats(canvas);
+  assert.notEqual(relative.hash, finer.hash, "the relative mode did not change the image");
+});
+
+test("the keyboard steps through the lesson, picks panels and sets the exposure", async () => {
+  await open("#/01-path-integral/three-point");
+  await page.locator("body").click({ position: { x: 5, y: 300 } }); // no slider focused
+  await page.keyboard.press("ArrowRight");
+  await page.waitForSelector('.step-page[data-step="measurement"]');
+  assert.match(page.url(), /#\/01-path-integral\/measurement$/);
+  await page.keyboard.press("ArrowLeft");
+  await page.waitForSelector('.step-page[data-step="three-point"]');
+  await waitForStep(page, TIMEOUT_MS);
+  assert.equal((await liveData()).large, "image");
+  await page.keyboard.press("3");
+  assert.equal((await liveData()).large, "stages");
+  await page.keyboard.press("1");
+  assert.equal((await liveData()).large, "image");
+  const image = page.locator('.panel-card[data-panel="image"] .image-canvas');
+  const before = await canvasStats(image);
+  await page.keyboard.press("+");
+  await page.keyboard.press("+");
+  await page.waitForTimeout(150);
+  assert.match(await page.locator(".control.exposure output").innerText(), /\+1\.00 EV/);
+  const brighter = await canvasStats(image);
+  assert.ok(brighter.mean > before.mean, "a higher exposure did not brighten the image");
+  await page.keyboard.press("0");
+  assert.match(await page.locator(".control.exposure output").innerText(), /\+0\.00 EV/);
+  // past the last step: the next lesson's first step
+  await page.evaluate(() => (window.location.hash = "#/01-path-integral/solid-angle-to-area"));
+  await page.waitForSelector('.step-page[data-step="solid-angle-to-area"]');
+  await page.keyboard.press("ArrowRight");
+  await page.waitForSelector('.step-page[data-lesson="02-instant-radiosity"][data-step="two-phases"]');
+});
+
+test("a step whose method is not listed says so, and turns live once the server lists it", async () => {
+  const other = await openPage(browser);
+  let listed = false;
+  await other.page.route("**/api/methods", async (route) => {
+    const response = await route.fetch();
+    const methods = await response.json();
+    await route.fulfill({ response, json: listed ? methods : methods.filter((m) => m.name !== "ir") });
+  });
+  await other.page.goto(`${BASE}/#/02-instant-radiosity/two-phases`);
+  const card = other.page.locator(".live.not-built");
+  await card.waitFor({ timeout: TIMEOUT_MS });
+  assert.match(await card.innerText(), /The method ir is not built yet/);
+  listed = true;
+  await waitForStep(other.page, TIMEOUT_MS);
+  assert.equal(await other.page.locator(".live").getAttribute("data-method"), "ir");
+  await other.page.close();
+  assert.deepEqual(other.errors, [], "console errors");
+});
+
+test("the page fits a projector (1280×720) and a laptop (1440×900) without overflowing", async () => {
+  for (const viewport of [{ width: 1280, height: 720 }, { width: 1440, height: 900 }]) {
+    await page.setViewportSize(viewport);
+    await open("#/03-clamping/bias-compensation");
+    const overflow = await page.evaluate(() => ({
+      x: document.documentElement.scrollWidth - window.innerWidth,
+      y: document.documentElement.scrollHeight - window.innerHeight,
+    }));
+    assert.deepEqual(overflow, { x: 0, y: 0 }, `the page scrolls at ${viewport.width}×${viewport.height}`);
+  }
+  await page.setViewportSize({ width: 1280, height: 720 });
+});

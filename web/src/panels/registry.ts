@@ -1,0 +1,69 @@
+// Every panel a step may name (lessons/README.md, "Panels"): its title, the buffers of the step's
+// render it needs (streamed with each frame), and how it is made. Any buffer name of DESIGN.md's
+// contract list is a panel too, shown by the viewer of its kind.
+import { BufferPanel } from "./bufferPanel";
+import { DifferencePanel } from "./differencePanel";
+import { DiscPanel } from "./discPanel";
+import { ErrorPanel } from "./errorPanel";
+import { ErrorPlotPanel } from "./errorPlotPanel";
+import { GalleryPanel } from "./galleryPanel";
+import { ImagePanel } from "./imagePanel";
+import type { Panel, PanelContext } from "./panel";
+import { PathsPanel } from "./pathsPanel";
+import { PdfConversionPanel } from "./pdfConversionPanel";
+import { Scene3DPanel } from "./scene3dPanel";
+import { StagesPanel } from "./stagesPanel";
+import { VplPanel } from "./vplPanel";
+import { WipePanel } from "./wipePanel";
+
+export interface PanelKind {
+  title: string;
+  buffers: string[];
+  /** the step's renders keep every progressive frame for it */
+  history?: boolean;
+  /** it shows the frame against the step's `compare` */
+  compares?: boolean;
+  create(ctx: PanelContext): Panel;
+}
+
+/** DESIGN.md's buffer names (contract) */
+export const BUFFER_NAMES = [
+  "color", "direct", "indirect", "albedo", "normal", "depth", "vpls", "shadow_maps", "rsm_flux",
+  "rsm_normal", "rsm_position", "rsm_samples", "disc_points", "delaunay", "voronoi", "ism_points",
+  "ism_atlas", "pullpush_levels", "paths", "missing_energy", "error",
+];
+
+const DISC_LAYERS = ["disc_points", "delaunay", "voronoi"];
+const RSM_LAYERS = ["rsm_flux", "rsm_normal", "rsm_position"];
+
+const PANELS: Record<string, PanelKind> = {
+  image: { title: "image", buffers: [], create: (ctx) => new ImagePanel(ctx) },
+  "reference-wipe": { title: "A/B wipe", buffers: [], compares: true, create: (ctx) => new WipePanel(ctx) },
+  difference: { title: "difference", buffers: [], compares: true, create: (ctx) => new DifferencePanel(ctx) },
+  gallery: { title: "gallery", buffers: [], create: (ctx) => new GalleryPanel(ctx) },
+  scene3d: { title: "3D scene", buffers: ["vpls", "paths"], create: (ctx) => new Scene3DPanel(ctx) },
+  paths: { title: "paths", buffers: ["paths"], create: (ctx) => new PathsPanel(ctx) },
+  pdf_conversion: { title: "dω → dA", buffers: [], create: (ctx) => new PdfConversionPanel(ctx) },
+  stages: { title: "stages", buffers: [], create: (ctx) => new StagesPanel(ctx) },
+  error_plot: { title: "error vs time", buffers: [], history: true, create: (ctx) => new ErrorPlotPanel(ctx) },
+  vpls: { title: "VPLs", buffers: ["vpls"], create: (ctx) => new VplPanel(ctx) },
+  shadow_maps: { title: "shadow maps", buffers: ["shadow_maps"], create: (ctx) => new BufferPanel(ctx, ["shadow_maps"]) },
+  rsm: { title: "RSM layers", buffers: RSM_LAYERS, create: (ctx) => new BufferPanel(ctx, RSM_LAYERS) },
+  rsm_samples: { title: "RSM samples", buffers: ["rsm_samples"], create: (ctx) => new BufferPanel(ctx, ["rsm_samples"]) },
+  disc: { title: "Nusselt disc", buffers: DISC_LAYERS, create: (ctx) => new DiscPanel(ctx, DISC_LAYERS) },
+  ism_atlas: { title: "ISM atlas", buffers: ["ism_atlas"], create: (ctx) => new BufferPanel(ctx, ["ism_atlas"]) },
+  pullpush: { title: "pull-push", buffers: ["pullpush_levels"], create: (ctx) => new BufferPanel(ctx, ["pullpush_levels"]) },
+  error: { title: "error", buffers: ["error"], compares: true, create: (ctx) => new ErrorPanel(ctx) },
+};
+
+function bufferPanel(name: string): PanelKind {
+  if (DISC_LAYERS.includes(name)) {
+    return { title: name, buffers: [name], create: (ctx) => new DiscPanel(ctx, [name]) };
+  }
+  if (name === "vpls" || name === "paths" || name === "error") return PANELS[name];
+  return { title: name, buffers: [name], create: (ctx) => new BufferPanel(ctx, [name]) };
+}
+
+export function panelKind(name: string): PanelKind | null {
+  return PANELS[name] ?? (BUFFER_NAMES.includes(name) ? bufferPanel(name) : null);
+}
