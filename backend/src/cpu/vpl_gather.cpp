@@ -517,7 +517,10 @@ void gather(const GBuffer& g, const VplSet& set, size_t vpl_begin, size_t vpl_en
     std::vector<Scratch> scratch;
     scratch.reserve(threads);
     for (int i = 0; i < threads; ++i) scratch.emplace_back(tile_capacity(g));
-    auto occlude = [&](std::span<const Ray> rays, std::span<uint8_t> occluded) { bvh.occluded(rays, occluded); };
+    auto occlude = [&](std::span<const Ray> rays, std::span<uint8_t> occluded) {
+        if (settings.visibility) bvh.occluded(rays, occluded);
+        else std::fill(occluded.begin(), occluded.end(), uint8_t(0));
+    };
     parallel_for(tiles.count(), threads, [&](size_t tile, int thread) {
         if (cancel && cancel->load(std::memory_order_relaxed)) throw Cancelled();
         Scratch& s = scratch[thread];

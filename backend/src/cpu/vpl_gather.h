@@ -135,6 +135,7 @@ struct GatherSettings {
     ClampSettings clamp;
     int max_depth = 8;
     int threads = 0;
+    bool visibility = true;  // false: V = 1 (the lecture's switchable terms; the RSM's reference)
 };
 
 // Sums per receiver, in units of the VPL powers (per light path): divide by the light paths.

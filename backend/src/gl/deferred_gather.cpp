@@ -9,6 +9,7 @@
 #include "gl/device.h"
 #include "gl/objects.h"
 #include "gl/program.h"
+#include "gl/receivers.h"
 
 namespace ml::gl {
 
@@ -65,48 +66,12 @@ VplCasters vpl_casters(const VplSet& set, const Scene& scene, Projection hemisph
 
 namespace {
 
-struct alignas(16) GlReceiver {
-    float position[4], ng[4], ns[4], diffuse[4], specular[4], wo[4], weight[4];
-};
 struct alignas(16) GlVpl {
     float position[4], normal[4], intensity[4], lobe[4], lobe_wi[4], lobe_n[4], lobe_weight[4];
 };
 struct alignas(16) GlMap {
     float origin[4], t[4], b[4], n[4];
 };
-
-void put(float (&dst)[4], vec3 v, float w = 0.0f) {
-    dst[0] = v.x;
-    dst[1] = v.y;
-    dst[2] = v.z;
-    dst[3] = w;
-}
-
-std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
-    if (g.spp != 1) throw std::invalid_argument("the deferred gather takes a G-buffer of one sample per pixel");
-    std::vector<GlReceiver> out(g.receivers.size());
-    for (size_t i = 0; i < g.receivers.size(); ++i) {
-        const Receiver& r = g.receivers[i];
-        GlReceiver& o = out[i];
-        float exponent = -1.0f;
-        vec3 ks(0.0f), wo(0.0f);
-        if (r.glossy != Receiver::kNone) {
-            const ReceiverGlossy& rg = g.glossy[r.glossy];
-            const BsdfParams p = Bsdf(rg.params).params();  // as the CPU evaluates it (clamped)
-            exponent = p.exponent;
-            ks = p.specular;
-            wo = rg.frame.to_world(rg.wo_local);
-        }
-        put(o.position, r.position, float(r.segments));
-        put(o.ng, r.ng, exponent);
-        put(o.ns, r.ns);
-        put(o.diffuse, r.diffuse);
-        put(o.specular, ks);
-        put(o.wo, wo);
-        put(o.weight, r.weight);
-    }
-    return out;
-}
 
 GlVpl pack_vpl(const Vpl& v, const VplSet& set, int map) {
     GlVpl o{};

@@ -8,8 +8,19 @@
 
 namespace ml::gl {
 
-std::vector<Hit> raster_first_hits(const Scene& scene, uint64_t scene_key, const PinholeCamera& camera) {
-    const int w = camera.width(), h = camera.height();
+RasterView RasterView::of(const PinholeCamera& camera) {
+    RasterView v;
+    v.eye = camera.eye();
+    v.forward = camera.forward();
+    v.up = camera.up() * camera.tan_half_fov_y();
+    v.right = camera.right() * (camera.tan_half_fov_y() * float(camera.width()) / float(camera.height()));
+    v.width = camera.width();
+    v.height = camera.height();
+    return v;
+}
+
+std::vector<Hit> raster_hits(const Scene& scene, uint64_t scene_key, const RasterView& view) {
+    const int w = view.width, h = view.height;
     std::vector<uint32_t> texels = Device::get().run([&] {
         static Program& program = *new Program(Program::graphics("visibility.vert", "visibility.frag"));  // lives with the context
         const SceneGeometry& geometry = SceneGeometry::of(scene, scene_key);
@@ -32,10 +43,13 @@ std::vector<Hit> raster_first_hits(const Scene& scene, uint64_t scene_key, const
 
         program.use();
         const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
-        set3("eye", camera.eye());
-        set3("right", camera.right() / (camera.tan_half_fov_y() * float(w) / float(h)));
-        set3("up", camera.up() / camera.tan_half_fov_y());
-        set3("forward", camera.forward());
+        // The shader divides by the film axes' lengths: it takes them as right / |right|^2.
+        set3("eye", view.eye);
+        set3("right", view.right / glm::dot(view.right, view.right));
+        set3("up", view.up / glm::dot(view.up, view.up));
+        set3("forward", view.forward);
+        glUniform1i(program.uniform("orthographic"), view.orthographic);
+        glUniform1f(program.uniform("depth_range"), view.depth_range);
         glUniform1f(program.uniform("near_plane"), 1e-4f * std::max(scene.bounds.diagonal(), 1e-30f));
         geometry.draw();
 

@@ -1,7 +1,9 @@
 #pragma once
-// The camera's first hits by rasterisation (a visibility buffer): per pixel, the triangle and its
-// barycentrics, with exactly PinholeCamera's projection and pixel centres, so that a G-buffer made
-// from them (cpu/vpl_gather.h: make_gbuffer) matches the ray-traced one pixel by pixel.
+// First hits by rasterisation (a visibility buffer): per pixel, the triangle and its barycentrics,
+// the same as an Embree hit, so that the surface and its material come from the CPU's own code
+// (scene/surface_point.h). For the camera, exactly PinholeCamera's projection and pixel centres, so
+// that a G-buffer made from them (cpu/vpl_gather.h: make_gbuffer) matches the ray-traced one pixel
+// by pixel; for a light, its view (the reflective shadow map).
 #include <cstdint>
 #include <vector>
 
@@ -11,7 +13,23 @@
 
 namespace ml::gl {
 
+// A view: pixel (x, y) (row 0 at the top) looks along forward + fx * right + fy * up, with the film
+// position (fx, fy) in [-1, 1]^2 (right and up carry the field of view: |right| = tan(half fov x)).
+// Orthographic: parallel rays along forward from eye + fx * right + fy * up, over depths [0, depth_range].
+struct RasterView {
+    vec3 eye{0.0f}, right{1, 0, 0}, up{0, 1, 0}, forward{0, 0, -1};
+    int width = 1, height = 1;
+    bool orthographic = false;
+    float depth_range = 1.0f;
+
+    static RasterView of(const PinholeCamera& camera);
+};
+
 // Row 0 at the top, like every image of the project. Pixels that see nothing have no triangle.
-std::vector<Hit> raster_first_hits(const Scene& scene, uint64_t scene_key, const PinholeCamera& camera);
+std::vector<Hit> raster_hits(const Scene& scene, uint64_t scene_key, const RasterView& view);
+
+inline std::vector<Hit> raster_first_hits(const Scene& scene, uint64_t scene_key, const PinholeCamera& camera) {
+    return raster_hits(scene, scene_key, RasterView::of(camera));
+}
 
 }  // namespace ml::gl

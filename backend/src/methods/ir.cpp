@@ -38,6 +38,8 @@ public:
         if (compensate && clamp_mode_ == ClampMode::contribution)
             throw ParamError("bias_compensation", "cannot recover clamp_mode=contribution (its loss depends on each "
                                                   "VPL's power, not on the geometry): use brdf, geometry or distance");
+        if (compensate && !p.boolean("visibility"))
+            throw ParamError("bias_compensation", "recovers the clamped energy of the visible pairs: it needs visibility=true");
         bvh_ = bvh_stage(job);
         lights_ = light_stage(job);
         materials_ = material_stage(job);
@@ -74,7 +76,7 @@ public:
         }
 
         // gather: the VPLs at every receiver; `clamp` matters only when something is clamped.
-        gather_reads_ = {"clamp_mode", "max_depth"};
+        gather_reads_ = {"clamp_mode", "max_depth", "visibility"};
         if (clamp_mode_ != ClampMode::none) gather_reads_.push_back("clamp");
         gather_inputs_ = {bvh_.key, vpls_.key, gbuffer_.key};
         if (!budget)
@@ -144,6 +146,7 @@ private:
             s.clamp = clamp_settings();
             s.max_depth = max_depth;
             s.threads = threads;
+            s.visibility = p.boolean("visibility");
             const size_t a = vpls_->first_of_path(begin), b = vpls_->first_of_path(end);
             const uint64_t pairs = gather_acc_->pairs, rays = gather_acc_->rays;
             const auto start = std::chrono::steady_clock::now();
@@ -333,6 +336,9 @@ Schema ir_schema() {
                  "recover the clamped energy by path tracing the residual (Kollig & Keller 2004)")
         .integer("bias_samples", 16, 1, 4096, "bias compensation: gather rays per camera sample")
         .integer("spp", 16, 1, 1 << 16, "samples per pixel of the direct light (next-event estimation)")
+        .boolean("visibility", true,
+                 "V in the gather: false sets V = 1, every VPL lights every receiver facing it (the slide's "
+                 "switchable terms; the reference of rsm, which has no indirect visibility)")
         .integer("gather_spp", 1, 1, 256, "camera samples per pixel of the VPL gather (1: the pixel centre)")
         .number("time_budget_s", 0.0, 0.0, 3600.0, "stop after the VPL batch that passes this many seconds (0 = all)")
         .boolean("measure_ray_ceiling", false,

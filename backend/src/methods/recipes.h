@@ -8,5 +8,6 @@ Method pt_method();      // pt.cpp
 Method direct_method();  // direct.cpp
 Method ir_method();      // ir.cpp
 Method ir_gl_method();   // ir_gl.cpp
+Method rsm_method();     // rsm.cpp
 
 }  // namespace ml

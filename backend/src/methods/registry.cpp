@@ -12,6 +12,7 @@ const std::vector<Method>& methods() {
         direct_method(),
         ir_method(),
         ir_gl_method(),
+        rsm_method(),
     };
     return table;
 }

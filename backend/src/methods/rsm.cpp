@@ -1,0 +1,173 @@
+// `rsm`: Reflective Shadow Maps (Dachsbacher & Stamminger 2005) on the GL device — the lecture's
+// "Reflective shadow maps": the light's shadow map, whose texels are VPLs. Stages:
+//
+//   bvh, materials ── rsm (the light's view: position, normal, flux; no camera) ───────┐
+//   gbuffer (rasterised first hits; shared with ir-gl) ─────────────────────────────────┴─ gather ── compose
+//
+// One bounce, no indirect visibility — by design, as the slide says. A camera move re-runs the
+// G-buffer and the gather and reuses the RSM.
+#include <cmath>
+
+#include "gl/rsm.h"
+#include "scene/gltf_loader.h"
+#include "methods/recipes.h"
+#include "methods/shadow_map_stages.h"
+#include "pipeline/scene_stages.h"
+
+namespace ml {
+namespace {
+
+Buffer rsm_layer(const gl::ReflectiveShadowMap& m, const std::vector<float>& data, std::string help) {
+    const int n = m.resolution;
+    std::vector<float> rgb(size_t(n) * n * 3);
+    for (size_t i = 0; i < size_t(n) * n; ++i)
+        for (int c = 0; c < 3; ++c) rgb[3 * i + c] = data[4 * i + c];
+    Buffer b = Buffer::image(n, n, 3, std::move(rgb));
+    b.meta["help"] = std::move(help);
+    return b;
+}
+
+class RsmStream final : public FrameStream {
+public:
+    explicit RsmStream(RenderJob& job) : job_(job) {}
+
+    std::optional<Frame> next() override {
+        if (done_) return std::nullopt;
+        done_ = true;
+        RenderJob& job = job_;
+        const Params& p = job.params;
+        const gl::Device& device = gl_device();
+        const PunctualLight& light = [&]() -> const PunctualLight& {
+            try {
+                return gl::rsm_light(*job.scene);
+            } catch (const std::invalid_argument& e) {
+                throw SceneError(std::string("rsm: ") + e.what());
+            }
+        }();
+
+        const Staged<Bvh> bvh = bvh_stage(job);
+        const Staged<MaterialTable> materials = material_stage(job);
+        const Staged<gl::ReflectiveShadowMap> rsm =
+            job.stages.run<gl::ReflectiveShadowMap>("rsm", {"shadow_map_res"}, {bvh.key, materials.key}, [&](StageLog& log) {
+                gl::ReflectiveShadowMap m = gl::make_rsm(*job.scene, bvh.key, *materials, light, p.int32("shadow_map_res"));
+                log.counts["texels"] = size_t(m.resolution) * m.resolution;
+                log.counts["power_fraction"] = m.power_fraction;
+                log.bytes = m.bytes();
+                return m;
+            });
+        job.throw_if_cancelled();
+        const Staged<gl::RsmPattern> pattern = job.stages.run<gl::RsmPattern>(
+            "rsm_pattern", {"vpls", "rsm_rmax", "rsm_weights", "shadow_map_res", "seed"}, {}, [&](StageLog& log) {
+                gl::RsmPattern pat = gl::make_rsm_pattern(p.int32("vpls"), float(p.number("rsm_rmax")),
+                                                          gl::parse_rsm_weights(p.choice("rsm_weights")),
+                                                          p.int32("shadow_map_res"), uint64_t(p.integer("seed")));
+                log.bytes = pat.dx.size() * 12;
+                return pat;
+            });
+        const Staged<GBuffer> gbuffer = raster_gbuffer_stage(job, bvh, materials);
+        job.throw_if_cancelled();
+
+        const std::optional<ivec2> traced = p.pixel("rsm_pixel");
+        std::vector<std::string> reads = {"subsample", "shadow_bias", "rsm_pixel"};
+        if (p.int32("subsample") > 1) reads.insert(reads.end(), {"depth_tolerance", "normal_tolerance", "camera"});
+        const Staged<gl::RsmImages> images = job.stages.run<gl::RsmImages>(
+            "gather", reads, {rsm.key, pattern.key, gbuffer.key}, [&](StageLog& log) {
+                gl::RsmGatherSettings s;
+                s.subsample = p.int32("subsample");
+                s.shadow_bias = float(p.number("shadow_bias"));
+                s.depth_tolerance = float(p.number("depth_tolerance"));
+                s.normal_tolerance = float(p.number("normal_tolerance"));
+                s.eye = job.camera.eye;
+                if (traced) s.trace_pixel = traced->y * job.width() + traced->x;
+                gl::RsmImages im = gl::rsm_gather(*gbuffer, *rsm, *pattern, s);
+                log.counts["samples"] = im.samples_evaluated;
+                log.bytes = im.bytes();
+                return im;
+            });
+
+        const int w = gbuffer->width, h = gbuffer->height;
+        std::vector<float> color(images->direct.size());
+        for (size_t i = 0; i < color.size(); ++i) color[i] = images->direct[i] + images->indirect[i];
+        Frame frame;
+        frame.width = w;
+        frame.height = h;
+        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
+        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
+        frame.buffers["color"] = color_buffer;
+        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images->direct));
+        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images->indirect));
+        auto recomputed = std::make_shared<Buffer>(Buffer::image(w, h, 1, images->recomputed));
+        recomputed->meta["help"] = "1 where screen-space subsampling computed the indirect light anew (the grid's "
+                                   "normals or depths disagree with the pixel's), 0 where it interpolated";
+        frame.buffers["rsm_recomputed"] = recomputed;
+        frame.buffers["rsm_flux"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->flux,
+            "reflected flux of each texel, W: the light's power through the texel times the albedo"));
+        frame.buffers["rsm_normal"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->normal, "normal of each texel"));
+        frame.buffers["rsm_position"] =
+            std::make_shared<Buffer>(rsm_layer(*rsm, rsm->position, "world position of each texel"));
+        Buffer samples = Buffer::table("points", {"x", "y", "weight"}, {pattern->dx, pattern->dy, pattern->weight});
+        samples.meta["r_max"] = pattern->r_max;
+        samples.meta["scale"] = pattern->scale;
+        samples.meta["help"] = "the sampling pattern: offsets from the pixel's projection in map widths, r_max xi1 "
+                               "(sin 2 pi xi2, cos 2 pi xi2), and their weights (the paper's xi1^2, or xi1)";
+        frame.buffers["rsm_samples"] = std::make_shared<Buffer>(std::move(samples));
+        if (traced && !images->trace.empty()) {
+            const size_t n = images->trace.size() / 4;
+            std::vector<std::vector<float>> cols(4, std::vector<float>(n));
+            for (size_t i = 0; i < n; ++i)
+                for (int c = 0; c < 4; ++c) cols[c][i] = images->trace[4 * i + c];
+            Buffer used = Buffer::table("points", {"u", "v", "weight", "contribution"}, std::move(cols));
+            used.meta["pixel"] = {traced->x, traced->y};
+            used.meta["help"] = "the RSM samples rsm_pixel used: texel coordinates (row 0 at the top), weight, and "
+                                "the luminance each added";
+            frame.buffers["rsm_pixel_samples"] = std::make_shared<Buffer>(std::move(used));
+        }
+        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, gbuffer->albedo));
+        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, gbuffer->normal));
+        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, gbuffer->depth));
+        frame.stats["rsm_power_fraction"] = rsm->power_fraction;
+        frame.stats["rsm_light"] = light.name;
+        // RSM is the view of one light: the scene's other lights (and emissive surfaces) add nothing here
+        frame.stats["lights_ignored"] = job.scene->lights.size() - 1 + (job.scene->features.area_lights ? 1 : 0);
+        frame.stats["rsm_samples_evaluated"] = images->samples_evaluated;
+        frame.stats["vpl_count"] = pattern->dx.size();  // samples per pixel
+        size_t recomputed_pixels = 0;
+        for (float r : images->recomputed) recomputed_pixels += r > 0.0f;
+        frame.stats["recomputed_pixels"] = recomputed_pixels;
+        frame.stats["gl"] = {{"platform", device.info().platform}, {"renderer", device.info().renderer}};
+        return frame;
+    }
+
+private:
+    RenderJob& job_;
+    bool done_ = false;
+};
+
+Schema rsm_schema() {
+    Schema s = common_schema(3);  // one bounce: camera, x, x_p, light
+    s.integer("shadow_map_res", 512, 8, 4096, "texels across the reflective shadow map")
+        .integer("vpls", 400, 1, 65536, "RSM samples per pixel, each texel a VPL (the paper: 400)")
+        .number("rsm_rmax", 0.3, 0.0, 2.0,
+                "the sampling pattern's radius, in map widths (sqrt 2: the whole map, from any pixel)")
+        .choice("rsm_weights", "unbiased", {"unbiased", "paper"},
+                "sample weights: xi1, the inverse of the pattern's density (unbiased), or the paper's xi1^2 "
+                "(biased low where the nearby texels matter most)")
+        .integer("subsample", 4, 1, 64,
+                 "screen-space subsampling: the indirect light on every n-th pixel, interpolated where normals "
+                 "and depths agree, recomputed elsewhere (1: every pixel)")
+        .number("depth_tolerance", 0.05, 0.0, 10.0,
+                "subsampling: how far off the pixel's tangent plane a grid pixel may lie, relative to the depth")
+        .number("normal_tolerance", 0.9, -1.0, 1.0, "subsampling: the least cosine between the normals")
+        .number("shadow_bias", 0.005, 0.0, 1.0, "the direct light's shadow test: depth bias relative to the distance")
+        .pixel("rsm_pixel", "a pixel whose RSM samples to return (buffer rsm_pixel_samples)");
+    return s;
+}
+
+}  // namespace
+
+Method rsm_method() {
+    return {"rsm", "Reflective shadow maps: the light's shadow-map texels as VPLs, one bounce, no indirect visibility",
+            "none", rsm_schema(), [](RenderJob& job) { return std::make_unique<RsmStream>(job); }};
+}
+
+}  // namespace ml
