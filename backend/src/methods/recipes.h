@@ -9,5 +9,6 @@ Method direct_method();  // direct.cpp
 Method ir_method();      // ir.cpp
 Method ir_gl_method();   // ir_gl.cpp
 Method rsm_method();     // rsm.cpp
+Method ism_method();     // ism.cpp
 
 }  // namespace ml

@@ -13,6 +13,7 @@ const std::vector<Method>& methods() {
         ir_method(),
         ir_gl_method(),
         rsm_method(),
+        ism_method(),
     };
     return table;
 }

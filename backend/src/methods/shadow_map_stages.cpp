@@ -90,6 +90,26 @@ Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, con
         });
 }
 
+Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                                        const Staged<MaterialTable>& materials) {
+    const Params& p = job.params;
+    return job.stages.run<Accumulation>(
+        "direct", {"width", "height", "camera", "spp", "seed", "max_depth"}, {bvh.key, lights.key, materials.key},
+        [&](StageLog& log) {
+            PathTracerSettings s;
+            s.max_depth = p.int32("max_depth");
+            s.direct_only = true;
+            const PathTracer tracer(*job.scene, *bvh, *lights, *materials, s);
+            const PinholeCamera camera(job.camera, job.width(), job.height());
+            Accumulation acc(job.width(), job.height());
+            tracer.render_pass(camera, static_cast<uint64_t>(p.integer("seed")), 0,
+                               static_cast<uint32_t>(p.integer("spp")), p.int32("threads"), acc, std::nullopt, 0,
+                               nullptr, job.cancel.get());
+            log.bytes = acc.color.size() * 32;
+            return acc;
+        });
+}
+
 Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
                                       const Staged<gl::GatherImages>& gathered) {
     const Params& p = job.params;
@@ -110,6 +130,53 @@ Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbu
         log.bytes = f.bytes();
         return f;
     });
+}
+
+Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherImages& raw,
+                       const gl::GatherImages& filtered, const Accumulation* direct_acc) {
+    const int w = g.width, h = g.height;
+    const size_t pixels = size_t(w) * h;
+    const float inv_paths = vpls.light_paths > 0 ? 1.0f / float(vpls.light_paths) : 0.0f;
+    std::vector<float> direct(pixels * 3), indirect(pixels * 3), unfiltered(pixels * 3), missing(pixels * 3),
+        color(pixels * 3);
+    const std::vector<float> nee = direct_acc ? direct_acc->mean(direct_acc->color) : std::vector<float>();
+    for (size_t px = 0; px < pixels; ++px) {
+        const Receiver& r = g.receivers[px];
+        for (int c = 0; c < 3; ++c) {
+            const size_t i = 3 * px + c;
+            const float weight = r.segments > 0 ? r.weight[c] * inv_paths : 0.0f;
+            direct[i] = direct_acc ? nee[i]
+                                   : g.emitted[i] + weight * (filtered.shared_direct[i] + filtered.direct[i]);
+            indirect[i] = weight * filtered.clamped[i];
+            unfiltered[i] = weight * raw.clamped[i];
+            missing[i] = weight * (filtered.unclamped[i] - filtered.clamped[i]);
+            color[i] = direct[i] + indirect[i];
+        }
+    }
+    Frame frame;
+    frame.width = w;
+    frame.height = h;
+    auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
+    frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
+    frame.buffers["color"] = color_buffer;
+    frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(direct)));
+    frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(indirect)));
+    auto before = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(unfiltered)));
+    before->meta["help"] = "the indirect light before the filter: with interleave n, each pixel of an n x n tile "
+                           "sees 1/n^2 of the VPLs (the structured noise the filter removes)";
+    frame.buffers["indirect_unfiltered"] = before;
+    auto missing_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(missing)));
+    missing_buffer->meta["help"] = "the energy clamping removed: unclamped minus clamped gather of the same VPLs";
+    frame.buffers["missing_energy"] = missing_buffer;
+    frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
+    frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
+    frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+    frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(vpls, vpls.vpls.size(), vpls.light_paths));
+    frame.stats["vpl_count"] = vpls.vpls.size();
+    frame.stats["light_paths"] = vpls.light_paths;
+    frame.stats["gather_pairs"] = raw.pairs;
+    if (direct_acc) frame.stats["spp"] = direct_acc->samples;
+    return frame;
 }
 
 }  // namespace ml

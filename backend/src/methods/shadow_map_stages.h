@@ -3,7 +3,10 @@
 // G-buffer, the VPLs' shadow maps, and the filter after interleaved sampling; with their parameters.
 #include <memory>
 
+#include "cpu/path_tracer.h"
 #include "cpu/vpl.h"
+#include "lights/light_sampler.h"
+#include "methods/vpl_stage.h"
 #include "cpu/vpl_gather.h"
 #include "gl/deferred_gather.h"
 #include "gl/device.h"
@@ -38,8 +41,18 @@ std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas);
 // through mirrors by rays: reads width, height, camera, max_depth.
 Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials);
 
+// The direct light by next-event estimation at the camera's first non-specular hits (rays; the
+// same stage, and so the same cache entry, as ir's): reads width, height, camera, spp, seed, max_depth.
+Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                                        const Staged<MaterialTable>& materials);
+
 // The filter after interleaved sampling: reads filter, interleave and the tolerances.
 Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
                                       const Staged<gl::GatherImages>& gathered);
+
+// The frame of a deferred VPL gather: color, direct (the NEE stage's when given, else the lights'
+// VPLs), indirect after the filter and before it, missing energy, the G-buffer's AOVs, the VPLs.
+Frame compose_gathered(const GBuffer& gbuffer, const VplSet& vpls, const gl::GatherImages& raw,
+                       const gl::GatherImages& filtered, const Accumulation* direct);
 
 }  // namespace ml

@@ -28,12 +28,13 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic) {
     const ShadowMap m = maps[map];
     const vec3 offset = x - m.origin.xyz;
     const float distance = orthographic ? dot(offset, m.n.xyz) : length(offset);
-    // Slope bias: across one texel (about 2 / resolution radians wide) a surface seen at angle theta
-    // changes its distance by about distance * texel * tan(theta).
+    // Slope bias: across one texel a surface seen at angle theta changes its distance by about
+    // distance * texel * tan(theta). A texel spans about 2 / resolution radians on a cube face, and up
+    // to twice that at the centre of a paraboloid map (whose mapping stretches the pole twofold).
     const vec3 dir = orthographic ? m.n.xyz : offset / max(distance, 1e-30);
     const float cos_theta = max(abs(dot(ng, dir)), 0.05);
     const float tan_theta = sqrt(1.0 - cos_theta * cos_theta) / cos_theta;
-    const float texel = 2.0 / float(map_resolution);
+    const float texel = (int(m.origin.w) == 0 ? 4.0 : 2.0) / float(map_resolution);
     return distance <= stored_distance(m, offset) + distance * (shadow_bias + texel * tan_theta);
 }
 
