@@ -602,7 +602,7 @@ BREAKS: list[tuple[str, list[tuple[str, str]], list[str]]] = [
     ("pixel", [("path_pixel: [10, 20]", "path_pixel: [10, 48]")], ["outside the 64x48 image"]),
     ("control", [("controls: [spp]", "controls: [exposure]")], ["control 'exposure'"]),
     ("shared-name", [("params: {vpls: 1024, shadow_map_res: 32}", "params: {vpls: 1024, points: 8000}")],
-     ["'points' is not in DESIGN.md's shared names"]),
+     ["'points' is not in"]),  # the shared names, or ism's schema once ism is registered
     ("shared-choice", [("shadow_map: paraboloid", "shadow_map: cube")], ["'cube' is not one of"]),
     ("variant-label", [('{label: "ISM", params: {}}', "{params: {}}")], ["label"]),
     ("compare", [("compare: reference", "compare: pt")], ["must be 'reference' or a mapping"]),
