@@ -135,8 +135,11 @@ std::vector<GlMap> pack_maps(const ShadowMapAtlas& atlas) {
 }
 
 struct Programs {
-    Program gather = Program::compute("vpl_gather.comp");
+    Program gather = Program::compute("vpl_gather.comp");  // the atlas as a texture
+    Program gather_buffer = Program::compute("vpl_gather.comp", {"ATLAS_IN_BUFFER 1"});
     Program filter = Program::compute("interleave_filter.comp");
+    GLint max_buffer_bytes = 0;
+    Programs() { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); }
 };
 
 const Programs& programs() {
@@ -144,22 +147,32 @@ const Programs& programs() {
     return p;
 }
 
-// The atlas texture of the last gather stays resident: a re-gather with the same maps (a new clamp,
-// a camera move) uploads nothing.
+// The atlas of the last gather stays resident: a re-gather with the same maps (a new clamp, a camera
+// move) uploads nothing. As a storage buffer when it fits in one, else as a texture.
 struct ResidentAtlas {
     uint64_t serial = 0;
+    bool in_buffer = false;
     Texture texture;
+    BufferObject buffer;
 };
 
-GLuint atlas_texture(const ShadowMapAtlas& atlas) {
+const ResidentAtlas& resident_atlas(const ShadowMapAtlas& atlas, GLint max_buffer_bytes) {
     static ResidentAtlas& r = *new ResidentAtlas();
+    if (r.serial == atlas.serial && (r.texture || r.buffer)) return r;
     const int w = std::max(1, atlas.width()), h = std::max(1, atlas.height());
-    if (r.serial == atlas.serial && r.texture) return r.texture.id();
-    r.texture = make_texture_2d(GL_R32F, w, h);
-    if (!atlas.distances.empty())
-        glTextureSubImage2D(r.texture.id(), 0, 0, 0, w, h, GL_RED, GL_FLOAT, atlas.distances.data());
+    r.texture.reset();
+    r.buffer.reset();
+    r.in_buffer = double(w) * h * sizeof(float) <= double(max_buffer_bytes);
+    if (r.in_buffer) {
+        r.buffer = make_buffer(atlas.distances.empty() ? nullptr : atlas.distances.data(),
+                               atlas.distances.size() * sizeof(float));
+    } else {
+        r.texture = make_texture_2d(GL_R32F, w, h);
+        if (!atlas.distances.empty())
+            glTextureSubImage2D(r.texture.id(), 0, 0, 0, w, h, GL_RED, GL_FLOAT, atlas.distances.data());
+    }
     r.serial = atlas.serial;
-    return r.texture.id();
+    return r;
 }
 
 // The four images of GatherImages interleaved as vec4s per pixel (the shaders' Sums), and back.
@@ -215,8 +228,11 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, vpl_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, map_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
-        glBindTextureUnit(0, atlas_texture(atlas));
-        const Program& p = programs().gather;
+        const Programs& programs_ = programs();
+        const ResidentAtlas& resident = resident_atlas(atlas, programs_.max_buffer_bytes);
+        if (resident.in_buffer) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, resident.buffer.id());
+        else glBindTextureUnit(0, resident.texture.id());
+        const Program& p = resident.in_buffer ? programs_.gather_buffer : programs_.gather;
         p.use();
         glUniform2i(p.uniform("size"), g.width, g.height);
         glUniform1i(p.uniform("vpl_count"), int(vpls.size()));
@@ -228,6 +244,7 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         glUniform1f(p.uniform("contribution_scale"), s.clamp.contribution_scale);
         glUniform1f(p.uniform("shadow_bias"), s.shadow_bias);
         glUniform1i(p.uniform("atlas_columns"), std::max(1, atlas.columns));
+        glUniform1i(p.uniform("atlas_width"), std::max(1, atlas.width()));
         glUniform1i(p.uniform("map_resolution"), std::max(2, atlas.resolution));
         // One layer of workgroups per VPL subset, each over the subset's pixels (every n-th).
         const int n = s.interleave;

@@ -1,6 +1,15 @@
 // The shadow-map lookup (gl/shadow_maps.h; the face table is faces_of() there): the distance stored
 // in the direction of offset = x - origin, and the texel's angular size for the slope bias.
+// The atlas as a storage buffer (plain loads: far cheaper than texel fetches on a CPU driver), or as a
+// texture where it is larger than a storage buffer may be.
+#ifdef ATLAS_IN_BUFFER
+layout(std430, binding = 6) readonly buffer AtlasData { float atlas_data[]; };
+uniform int atlas_width;
+float atlas_at(ivec2 p) { return atlas_data[p.y * atlas_width + p.x]; }
+#else
 layout(binding = 0) uniform sampler2D atlas;
+float atlas_at(ivec2 p) { return texelFetch(atlas, p, 0).r; }
+#endif
 uniform int atlas_columns;
 uniform int map_resolution;
 
@@ -11,7 +20,7 @@ float fetch(int tile, vec2 st, float t_lo, int row0, int rows) {
     const ivec2 texel = clamp(ivec2(floor(uv)), ivec2(0), ivec2(map_resolution - 1, rows * half_res - 1));
     const ivec2 origin = ivec2((tile % atlas_columns) * map_resolution,
                                (tile / atlas_columns) * map_resolution + row0 * half_res);
-    return texelFetch(atlas, origin + texel, 0).r;
+    return atlas_at(origin + texel);
 }
 
 // The stored distance towards `offset` (world, x - origin) in map m; `local` is offset in the map's frame.

@@ -38,55 +38,42 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic) {
     return distance <= stored_distance(m, offset) + distance * (shadow_bias + texel * tan_theta);
 }
 
-// Adds VPL j's contribution at receiver r, weighted w.
+// Adds VPL j's contribution at receiver r, weighted w. Written without early returns: every test
+// folds into `ok`, and a pair that fails adds zero (on a SIMD driver all lanes run every instruction
+// anyway, and the masks of early returns cost more than the arithmetic they skip).
 void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct, inout vec3 clamped,
          inout vec3 unclamped, bool shared_vpl) {
-    const Vpl v = vpls[j];
-    const int emitter = int(v.position.w);
-    const int bounce = int(v.normal.w);
-    if (int(r.position.w) + 1 + bounce > max_depth) return;
-    vec3 d;
-    float d2, g, ns_d;
-    if (emitter == 3) {  // directional
-        d = -v.normal.xyz;
-        d2 = 1.0 / 0.0;
-        ns_d = dot(d, r.ns.xyz);
-        g = ns_d;
-    } else {
-        d = v.position.xyz - r.position.xyz;
-        d2 = dot(d, d);
-        ns_d = dot(d, r.ns.xyz);
-        if (emitter == 2) {
-            g = ns_d / (d2 * sqrt(d2));
-        } else {
-            const float np_d = -dot(d, v.normal.xyz);
-            if (!(np_d > 0.0)) return;
-            g = ns_d * np_d / (d2 * d2);
-        }
-    }
-    if (!(dot(d, r.ng.xyz) > 0.0) || !(ns_d > 0.0) || isinf(g) || isnan(g)) return;
-    const vec3 to_vpl = normalize(d);
+    const vec4 v_position = vpls[j].position, v_normal = vpls[j].normal, v_intensity = vpls[j].intensity;
+    const int emitter = int(v_position.w);
+    const int bounce = int(v_normal.w);
+    const bool directional = emitter == 3;
+    const vec3 d = directional ? -v_normal.xyz : v_position.xyz - r.position.xyz;
+    const float d2 = directional ? 1.0 / 0.0 : dot(d, d);
+    const float ns_d = dot(d, r.ns.xyz);
+    const float np_d = -dot(d, v_normal.xyz);
+    const float g = directional ? ns_d : emitter == 2 ? ns_d / (d2 * sqrt(d2)) : ns_d * np_d / (d2 * d2);
+    bool ok = int(r.position.w) + 1 + bounce <= max_depth && (emitter >= 2 || np_d > 0.0) &&
+              dot(d, r.ng.xyz) > 0.0 && ns_d > 0.0 && !isinf(g) && !isnan(g);
+    const vec3 to_vpl = d * inversesqrt(max(d2, 1e-37));
     vec3 brdf = r.diffuse.rgb;
-    if (r.ng.w >= 0.0) {  // a glossy receiver
-        brdf = phong_brdf(r.ns.xyz, r.diffuse.rgb, r.specular.rgb, r.ng.w, r.wo.xyz, to_vpl);
-        if (is_black(brdf)) return;
-    }
-    vec3 edf = v.intensity.rgb;
-    if (emitter == 0 && v.lobe.w >= 0.0) {  // a glossy VPL: its lobe for the incident direction
-        edf += v.lobe_weight.rgb * phong_brdf(v.lobe_n.xyz, vec3(0.0), v.lobe.rgb, v.lobe.w, v.lobe_wi.xyz, -to_vpl);
-        if (is_black(edf)) return;
+    if (r.ng.w >= 0.0) brdf = phong_brdf(r.ns.xyz, r.diffuse.rgb, r.specular.rgb, r.ng.w, r.wo.xyz, to_vpl);
+    vec3 edf = v_intensity.rgb;
+    if (emitter == 0) {
+        const vec4 lobe = vpls[j].lobe;
+        if (lobe.w >= 0.0)  // a glossy VPL: its lobe for the incident direction
+            edf += vpls[j].lobe_weight.rgb * phong_brdf(vpls[j].lobe_n.xyz, vec3(0.0), lobe.rgb, lobe.w,
+                                                        vpls[j].lobe_wi.xyz, -to_vpl);
     } else if (emitter == 2) {
-        const float profile = spot_profile(v.lobe_n, -dot(to_vpl, v.lobe_wi.xyz));
-        if (!(profile > 0.0)) return;
-        edf *= profile;
+        edf *= spot_profile(vpls[j].lobe_n, -dot(to_vpl, vpls[j].lobe_wi.xyz));
     }
-    if (!visible(int(v.intensity.w), r.position.xyz, r.ng.xyz, emitter == 3)) return;
+    ok = ok && !is_black(brdf) && !is_black(edf) && visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional);
+    const float weight = ok ? w : 0.0;
     if (bounce == 0) {
-        const vec3 c = edf * brdf * g * w;
+        const vec3 c = edf * brdf * (g * weight);
         if (shared_vpl) shared_direct += c; else direct += c;
     } else {
-        unclamped += edf * brdf * g * w;
-        clamped += clamped_contribution(clamp_mode, clamp_c, contribution_scale, edf, brdf, g, d2) * w;
+        unclamped += edf * brdf * (g * weight);
+        clamped += ok ? clamped_contribution(clamp_mode, clamp_c, contribution_scale, edf, brdf, g, d2) * w : vec3(0.0);
     }
 }
 
