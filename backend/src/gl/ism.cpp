@@ -11,6 +11,7 @@
 #include "gl/device.h"
 #include "gl/objects.h"
 #include "gl/program.h"
+#include "gl/receivers.h"
 
 namespace ml::gl {
 
@@ -124,7 +125,6 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
         std::vector<GlCaster> gl_casters(tiles);
         for (int i = 0; i < tiles; ++i) {
             const ShadowCaster& c = atlas.casters[i];
-            auto put = [](float (&dst)[4], vec3 v, float x) { dst[0] = v.x, dst[1] = v.y, dst[2] = v.z, dst[3] = x; };
             put(gl_casters[i].origin, c.origin, 0.0f);
             put(gl_casters[i].t, c.frame.t, 0.0f);
             put(gl_casters[i].b, c.frame.b, 0.0f);

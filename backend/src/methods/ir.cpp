@@ -265,21 +265,15 @@ private:
                 color[i] = direct[i] + indirect[i];
             }
         }
-        Frame frame;
-        frame.width = w;
-        frame.height = h;
-        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
-        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
-        frame.buffers["color"] = color_buffer;
-        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(direct)));
-        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(indirect)));
-        auto missing_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(missing)));
-        missing_buffer->meta["help"] = "the energy clamping removed: unclamped minus clamped gather of the same VPLs, "
-                                       "whose mean is reference minus clamped (slide \"Effect of clamping\")";
-        frame.buffers["missing_energy"] = missing_buffer;
-        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
-        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
-        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+        Frame frame = Frame::of_image(w, h, std::move(color));
+        frame.add_image("direct", 3, std::move(direct));
+        frame.add_image("indirect", 3, std::move(indirect));
+        frame.add_image("missing_energy", 3, std::move(missing),
+                        "the energy clamping removed: unclamped minus clamped gather of the same VPLs, whose mean is "
+                        "reference minus clamped (slide \"Effect of clamping\")");
+        frame.add_image("albedo", 3, g.albedo);
+        frame.add_image("normal", 3, g.normal);
+        frame.add_image("depth", 1, g.depth);
         const size_t used = gather_ ? vpls_->vpls.size() : vpls_->first_of_path(paths_done_);
         frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(*vpls_, used, paths));
 

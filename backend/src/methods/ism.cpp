@@ -150,23 +150,8 @@ public:
         const Staged<GBuffer> gbuffer = raster_gbuffer_stage(job, bvh, materials);
         job.throw_if_cancelled();
 
-        const ClampMode clamp_mode = parse_clamp_mode(p.choice("clamp_mode"));
-        std::vector<std::string> gather_reads = {"clamp_mode", "max_depth", "interleave", "shadow_bias"};
-        if (clamp_mode != ClampMode::none) gather_reads.push_back("clamp");
-        const Staged<gl::GatherImages> gathered = job.stages.run<gl::GatherImages>(
-            "gather", gather_reads, {vpls.key, maps.key, gbuffer.key}, [&](StageLog& log) {
-                gl::DeferredGatherSettings s;
-                s.clamp.mode = clamp_mode;
-                s.clamp.c = float(p.number("clamp"));
-                s.clamp.contribution_scale = vpls->light_paths > 0 ? 1.0f / float(vpls->light_paths) : 0.0f;
-                s.max_depth = p.int32("max_depth");
-                s.interleave = p.int32("interleave");
-                s.shadow_bias = float(p.number("shadow_bias"));
-                gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, casters, maps->atlas, s);
-                log.counts["pairs"] = g.pairs;
-                log.bytes = g.bytes();
-                return g;
-            });
+        const Staged<gl::GatherImages> gathered =
+            deferred_gather_stage(job, vpls, maps.key, casters, maps->atlas, gbuffer);
         const Staged<gl::GatherImages> filtered = filter_stage(job, gbuffer, gathered);
         std::shared_ptr<const Accumulation> direct;
         if (vpls->light_vpls) job.stages.skip("direct", "light_vpls: the VPLs on the lights carry the direct light");

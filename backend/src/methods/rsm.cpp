@@ -88,18 +88,12 @@ public:
         const int w = gbuffer->width, h = gbuffer->height;
         std::vector<float> color(images->direct.size());
         for (size_t i = 0; i < color.size(); ++i) color[i] = images->direct[i] + images->indirect[i];
-        Frame frame;
-        frame.width = w;
-        frame.height = h;
-        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
-        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
-        frame.buffers["color"] = color_buffer;
-        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images->direct));
-        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images->indirect));
-        auto recomputed = std::make_shared<Buffer>(Buffer::image(w, h, 1, images->recomputed));
-        recomputed->meta["help"] = "1 where screen-space subsampling computed the indirect light anew (the grid's "
-                                   "normals or depths disagree with the pixel's), 0 where it interpolated";
-        frame.buffers["rsm_recomputed"] = recomputed;
+        Frame frame = Frame::of_image(w, h, std::move(color));
+        frame.add_image("direct", 3, images->direct);
+        frame.add_image("indirect", 3, images->indirect);
+        frame.add_image("rsm_recomputed", 1, images->recomputed,
+                        "1 where screen-space subsampling computed the indirect light anew (the grid's normals or "
+                        "depths disagree with the pixel's), 0 where it interpolated");
         frame.buffers["rsm_flux"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->flux,
             "reflected flux of each texel, W: the light's power through the texel times the albedo"));
         frame.buffers["rsm_normal"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->normal, "normal of each texel"));
@@ -122,9 +116,9 @@ public:
                                 "the luminance each added";
             frame.buffers["rsm_pixel_samples"] = std::make_shared<Buffer>(std::move(used));
         }
-        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, gbuffer->albedo));
-        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, gbuffer->normal));
-        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, gbuffer->depth));
+        frame.add_image("albedo", 3, gbuffer->albedo);
+        frame.add_image("normal", 3, gbuffer->normal);
+        frame.add_image("depth", 1, gbuffer->depth);
         frame.stats["rsm_power_fraction"] = rsm->power_fraction;
         frame.stats["rsm_light"] = light.name;
         // RSM is the view of one light: the scene's other lights (and emissive surfaces) add nothing here

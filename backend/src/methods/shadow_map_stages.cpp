@@ -110,6 +110,28 @@ Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, 
         });
 }
 
+Staged<gl::GatherImages> deferred_gather_stage(RenderJob& job, const Staged<VplSet>& vpls, StageKey maps_key,
+                                               const gl::VplCasters& casters, const gl::ShadowMapAtlas& atlas,
+                                               const Staged<GBuffer>& gbuffer) {
+    const Params& p = job.params;
+    const ClampMode clamp_mode = parse_clamp_mode(p.choice("clamp_mode"));
+    std::vector<std::string> reads = {"clamp_mode", "max_depth", "interleave", "shadow_bias"};
+    if (clamp_mode != ClampMode::none) reads.push_back("clamp");  // c matters only when something is clamped
+    return job.stages.run<gl::GatherImages>("gather", reads, {vpls.key, maps_key, gbuffer.key}, [&](StageLog& log) {
+        gl::DeferredGatherSettings s;
+        s.clamp.mode = clamp_mode;
+        s.clamp.c = static_cast<float>(p.number("clamp"));
+        s.clamp.contribution_scale = vpls->light_paths > 0 ? 1.0f / float(vpls->light_paths) : 0.0f;
+        s.max_depth = p.int32("max_depth");
+        s.interleave = p.int32("interleave");
+        s.shadow_bias = static_cast<float>(p.number("shadow_bias"));
+        gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, casters, atlas, s);
+        log.counts["pairs"] = g.pairs;
+        log.bytes = g.bytes();
+        return g;
+    });
+}
+
 Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
                                       const Staged<gl::GatherImages>& gathered) {
     const Params& p = job.params;
@@ -153,24 +175,17 @@ Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherIma
             color[i] = direct[i] + indirect[i];
         }
     }
-    Frame frame;
-    frame.width = w;
-    frame.height = h;
-    auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
-    frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
-    frame.buffers["color"] = color_buffer;
-    frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(direct)));
-    frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(indirect)));
-    auto before = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(unfiltered)));
-    before->meta["help"] = "the indirect light before the filter: with interleave n, each pixel of an n x n tile "
-                           "sees 1/n^2 of the VPLs (the structured noise the filter removes)";
-    frame.buffers["indirect_unfiltered"] = before;
-    auto missing_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(missing)));
-    missing_buffer->meta["help"] = "the energy clamping removed: unclamped minus clamped gather of the same VPLs";
-    frame.buffers["missing_energy"] = missing_buffer;
-    frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
-    frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
-    frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+    Frame frame = Frame::of_image(w, h, std::move(color));
+    frame.add_image("direct", 3, std::move(direct));
+    frame.add_image("indirect", 3, std::move(indirect));
+    frame.add_image("indirect_unfiltered", 3, std::move(unfiltered),
+                    "the indirect light before the filter: with interleave n, each pixel of an n x n tile sees 1/n^2 "
+                    "of the VPLs (the structured noise the filter removes)");
+    frame.add_image("missing_energy", 3, std::move(missing),
+                    "the energy clamping removed: unclamped minus clamped gather of the same VPLs");
+    frame.add_image("albedo", 3, g.albedo);
+    frame.add_image("normal", 3, g.normal);
+    frame.add_image("depth", 1, g.depth);
     frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(vpls, vpls.vpls.size(), vpls.light_paths));
     frame.stats["vpl_count"] = vpls.vpls.size();
     frame.stats["light_paths"] = vpls.light_paths;

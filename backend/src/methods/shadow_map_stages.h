@@ -46,6 +46,12 @@ Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, con
 Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
                                         const Staged<MaterialTable>& materials);
 
+// The deferred gather of `vpls` through their shadow maps (`maps_key` identifies `atlas`): reads
+// clamp_mode, clamp (when something is clamped), max_depth, interleave, shadow_bias.
+Staged<gl::GatherImages> deferred_gather_stage(RenderJob& job, const Staged<VplSet>& vpls, StageKey maps_key,
+                                               const gl::VplCasters& casters, const gl::ShadowMapAtlas& atlas,
+                                               const Staged<GBuffer>& gbuffer);
+
 // The filter after interleaved sampling: reads filter, interleave and the tolerances.
 Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
                                       const Staged<gl::GatherImages>& gathered);

@@ -39,4 +39,20 @@ size_t count_nonfinite(const std::vector<float>& values) {
     return n;
 }
 
+Frame Frame::of_image(int width, int height, std::vector<float> color) {
+    Frame frame;
+    frame.width = width;
+    frame.height = height;
+    auto buffer = std::make_shared<Buffer>(Buffer::image(width, height, 3, std::move(color)));
+    frame.image = std::shared_ptr<const std::vector<float>>(buffer, &buffer->pixels);
+    frame.buffers["color"] = buffer;
+    return frame;
+}
+
+void Frame::add_image(const std::string& name, int channels, std::vector<float> pixels, std::string help) {
+    auto buffer = std::make_shared<Buffer>(Buffer::image(width, height, channels, std::move(pixels)));
+    if (!help.empty()) buffer->meta["help"] = std::move(help);
+    buffers[name] = std::move(buffer);
+}
+
 }  // namespace ml

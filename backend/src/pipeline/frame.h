@@ -32,6 +32,11 @@ struct Frame {
     std::shared_ptr<const std::vector<float>> image;  // H x W x 3, row 0 at the top
     std::map<std::string, std::shared_ptr<const Buffer>> buffers;
     nlohmann::ordered_json stats = nlohmann::ordered_json::object();
+
+    // A frame whose image is `color` (H x W x 3), which is also its "color" buffer.
+    static Frame of_image(int width, int height, std::vector<float> color);
+    // Adds the image buffer `name` of the frame's size (with a "help" line in its meta when given).
+    void add_image(const std::string& name, int channels, std::vector<float> pixels, std::string help = "");
 };
 
 // Number of NaN or infinite values: stats["nonfinite"], which must stay 0.
