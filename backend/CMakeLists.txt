@@ -18,11 +18,27 @@ find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)  # GLVND's libOpenGL and libEGL: headless GL 4.5
 find_library(STB_LIBRARY stb REQUIRED)  # Debian's libstb: stb_image_write for PNG
+find_package(CGAL 5.5 REQUIRED)  # header-only (Debian libcgal-dev); CGAL::CGAL links GMP and MPFR
+
+# `make fuzz`: the libFuzzer targets alone, in a clang build folder of their own (tests/fuzz/run.py).
+option(ML_BUILD_FUZZERS "Build only the libFuzzer targets of tests/fuzz (needs clang)" OFF)
+if(ML_BUILD_FUZZERS)
+  set(ML_BACKEND_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
+  add_subdirectory("${CMAKE_CURRENT_SOURCE_DIR}/../tests/fuzz" fuzz)
+  return()
+endif()
 
 # One concept per file; every .cpp under src/ (but the bindings) belongs to the core library.
 file(GLOB_RECURSE ML_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER ML_SOURCES EXCLUDE REGEX "/src/python/")
+# CGAL (slow to compile, and its -frounding-math) stays in its one translation unit; the core
+# library gets the objects and, link-only, GMP and MPFR.
+list(FILTER ML_SOURCES EXCLUDE REGEX "/src/incremental/disc_domain.cpp$")
+add_library(manylights_cgal OBJECT src/incremental/disc_domain.cpp)
+target_include_directories(manylights_cgal PRIVATE src)
+target_link_libraries(manylights_cgal PRIVATE CGAL::CGAL glm::glm)
 add_library(manylights_core STATIC ${ML_SOURCES})
+target_link_libraries(manylights_core PRIVATE manylights_cgal)
 target_include_directories(manylights_core PUBLIC src)
 target_compile_definitions(manylights_core PUBLIC GLM_FORCE_XYZW_ONLY
   ML_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/src/gl/shaders")

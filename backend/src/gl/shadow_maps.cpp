@@ -61,7 +61,7 @@ void set3(const Program& program, const char* name, vec3 v) { glUniform3f(progra
 }  // namespace
 
 ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
-                                  int resolution) {
+                                  int resolution, const std::atomic<bool>* cancel) {
     if (resolution < 2 || resolution % 2 != 0)
         throw std::invalid_argument("shadow_map_res must be an even number of at least 2");
     static std::atomic<uint64_t> serials{0};
@@ -108,6 +108,10 @@ ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::v
 
         const int half = resolution / 2;
         for (size_t i = 0; i < atlas.casters.size(); ++i) {
+            if (cancel && cancel->load(std::memory_order_relaxed)) {
+                atlas.complete = false;
+                break;
+            }
             const ShadowCaster& c = atlas.casters[i];
             const Program& program = c.projection == Projection::paraboloid ? p.paraboloid : p.face;
             program.use();

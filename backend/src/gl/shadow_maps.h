@@ -11,6 +11,7 @@
 //                side faces two to a tile (three tiles). Exact for any triangle, five renders.
 //   cube         a whole sphere, six faces: punctual lights (point and spot).
 //   orthographic a directional light: one tile covering the scene.
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -42,6 +43,7 @@ struct ShadowMapAtlas {
     uint64_t serial = 0;              // unique per render: which atlas the device holds
     double render_ms = 0.0;           // GL time of the renders
     uint64_t renders = 0;             // passes over the scene's triangles (a hemicube counts five)
+    bool complete = true;             // false: cancelled before every map was rendered
 
     int width() const { return columns * resolution; }
     int height() const { return rows * resolution; }
@@ -49,9 +51,11 @@ struct ShadowMapAtlas {
 };
 
 // Renders every caster's map (GL thread inside; call from any thread). Throws std::invalid_argument
-// naming `resolution` when the atlas would exceed the device's largest texture.
+// naming `resolution` when the atlas would exceed the device's largest texture. When `cancel` turns
+// true it stops between maps and returns the atlas with `complete` false (the GL thread is shared:
+// a stale render must not hold it).
 ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
-                                  int resolution);
+                                  int resolution, const std::atomic<bool>* cancel = nullptr);
 
 // The face table both the renders and the lookups use (shaders/shadow_lookup.glsl mirrors it):
 // a face looks along `a` (in the caster's frame), with film axes `b` and `c`; film t = c.l / a.l

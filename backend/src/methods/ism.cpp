@@ -132,12 +132,14 @@ public:
                     s.pull_push = p.boolean("pull_push");
                     a = gl::render_ism(*job.scene, *points, casters.casters, s);
                 } else {
-                    a.atlas = gl::render_shadow_maps(*job.scene, bvh.key, casters.casters, p.int32("shadow_map_res"));
+                    a.atlas = gl::render_shadow_maps(*job.scene, bvh.key, casters.casters, p.int32("shadow_map_res"),
+                                                     job.cancel.get());
                     a.raw = a.atlas.distances;
                 }
             } catch (const std::invalid_argument& e) {
                 throw ParamError(imperfect ? "vpls" : "shadow_map_res", e.what());
             }
+            job.throw_if_cancelled();  // an incomplete atlas is never cached
             log.counts["maps"] = a.atlas.casters.size();
             log.counts["renders"] = a.atlas.renders;
             log.counts["points"] = a.points_splatted;

@@ -10,5 +10,6 @@ Method ir_method();      // ir.cpp
 Method ir_gl_method();   // ir_gl.cpp
 Method rsm_method();     // rsm.cpp
 Method ism_method();     // ism.cpp
+Method iir_method();     // iir.cpp
 
 }  // namespace ml

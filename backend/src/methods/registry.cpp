@@ -14,6 +14,7 @@ const std::vector<Method>& methods() {
         ir_gl_method(),
         rsm_method(),
         ism_method(),
+        iir_method(),
     };
     return table;
 }

@@ -61,10 +61,11 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
             m.casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(p.choice("shadow_map")));
             const int resolution = p.int32("shadow_map_res");
             try {
-                m.atlas = gl::render_shadow_maps(*job.scene, bvh.key, m.casters.casters, resolution);
+                m.atlas = gl::render_shadow_maps(*job.scene, bvh.key, m.casters.casters, resolution, job.cancel.get());
             } catch (const std::invalid_argument& e) {
                 throw ParamError("shadow_map_res", e.what());
             }
+            job.throw_if_cancelled();  // an incomplete atlas is never cached
             m.image = shadow_map_image(m.atlas);
             log.counts["maps"] = m.atlas.casters.size();
             log.counts["renders"] = m.atlas.renders;

@@ -9,8 +9,9 @@ import { ImageView } from "../ui/imageView";
 import { type PlotContent, Plot2D } from "../ui/plot2d";
 import { GROUP, STATE, X, Y, maxOf, pick, segmentColumns, weights } from "./tableColumns";
 
-/** Buffers of radiance (or flux): shown like the image, at the shared exposure. */
-const RADIANCE = new Set(["color", "direct", "indirect", "missing_energy", "rsm_flux", "error"]);
+/** Buffers of radiance: shown like the image, at the shared exposure. (rsm_flux, a texel's watts, is
+ * some 1e-5 of the image's radiance: it is mapped from its own range like the other RSM layers.) */
+const RADIANCE = new Set(["color", "direct", "indirect", "missing_energy", "error"]);
 
 /** Depth-like values at or beyond this are "nothing there" (cleared depth maps). */
 const FAR = 1e29;

@@ -1,0 +1,333 @@
+// `iir`: Incremental Instant Radiosity (Laine et al. 2007; the lecture's slides "Incremental Instant
+// Radiosity" to "Sibenik"). A 180-degree cosine spot moves along a path through a static scene;
+// `frame` picks the pose. Each frame reuses the previous frame's VPLs (incremental/vpl_manager.h):
+//
+//   bvh, materials ── vpl_update (frame k from the cached frame k-1, or replayed from the
+//                     nearest cached frame before it) ─┐
+//   gbuffer (camera) ── interleave (n x n parts) ──────┴─ gather (direct + indirect, filter) ── compose
+//
+// The session's stage cache keeps every frame's VPL state, so stepping `frame` forward costs one
+// update, and random access to frame k replays from the nearest cached state. The gather goes
+// through one seam (incremental/frame_vpls.h: the frame's VPLs with stable ids, new ones marked),
+// served here by the CPU ray-traced gather; its cache key is the VPL set's content, so a frame
+// whose light did not move gathers nothing new either.
+#include <bit>
+#include <string>
+
+#include "core/rng.h"
+#include "incremental/iir_gather.h"
+#include "incremental/spot_path.h"
+#include "incremental/vpl_manager.h"
+#include "methods/recipes.h"
+#include "pipeline/scene_stages.h"
+
+namespace ml {
+namespace {
+
+const std::vector<std::string> kStateReads = {"vpls",        "new_vpls",       "replace_ratio", "update",
+                                              "seed",        "path",           "path_radius",   "path_swing_deg",
+                                              "path_period", "path_hold"};
+const std::vector<std::string> kGbufferReads = {"width", "height", "camera", "max_depth"};
+constexpr uint32_t kCheckpointEvery = 8;  // replayed frames kept in the cache: every 8th and the last 8
+
+double ms_since(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+ordered_json counts_json(const IirCounts& c) {
+    return {{"deleted", c.deleted()},
+            {"deleted_behind", c.deleted_behind},
+            {"deleted_occluded", c.deleted_occluded},
+            {"deleted_backfacing", c.deleted_backfacing},
+            {"deleted_escape_hits", c.deleted_escape_hits},
+            {"deleted_worst", c.deleted_worst},
+            {"deleted_regenerated", c.deleted_regenerated},
+            {"reprojected", c.reprojected},
+            {"created", c.created},
+            {"created_escaped", c.created_escaped},
+            {"shadow_maps_rendered", c.shadow_maps_rendered},
+            {"occlusion_rays", c.occlusion_rays},
+            {"creation_rays", c.creation_rays}};
+}
+
+class IirStream final : public FrameStream {
+public:
+    explicit IirStream(RenderJob& job) : job_(job) {
+        const Params& p = job.params;
+        bvh_ = bvh_stage(job);
+        materials_ = material_stage(job);
+        spot_ = scene_spot(*job.scene);
+        path_.kind = parse_spot_path(p.choice("path"));
+        path_.radius = float(p.number("path_radius"));
+        path_.swing_deg = float(p.number("path_swing_deg"));
+        path_.period = p.number("path_period");
+        path_.hold = static_cast<uint32_t>(p.integer("path_hold"));
+        diagonal_ = std::max(job.scene->bounds.diagonal(), 1e-6f);
+        settings_.budget = static_cast<uint32_t>(p.integer("vpls"));
+        settings_.new_per_frame = static_cast<uint32_t>(p.integer("new_vpls"));
+        settings_.replace_ratio = p.number("replace_ratio");
+        settings_.update = parse_iir_update(p.choice("update"));
+        settings_.seed = static_cast<uint64_t>(p.integer("seed"));
+        state_ = advance_to(static_cast<uint32_t>(p.integer("frame")));
+
+        gbuffer_ = job.stages.run<GBuffer>("gbuffer", kGbufferReads, {bvh_.key, materials_.key}, [&](StageLog& log) {
+            const PinholeCamera camera(job.camera, job.width(), job.height());
+            // One receiver at each pixel centre, as a rasterised G-buffer has.
+            GBuffer g = make_gbuffer(*job.scene, *bvh_, *materials_, camera, 1, 0, p.int32("max_depth"),
+                                     p.int32("threads"));
+            size_t valid = 0;
+            for (const Receiver& r : g.receivers) valid += r.segments > 0;
+            log.counts["receivers"] = valid;
+            log.bytes = g.bytes();
+            return g;
+        });
+        const int n = p.int32("interleave");
+        if (n > 1) {
+            parts_ = job.stages.run<InterleavedGBuffer>(
+                "interleave", {"interleave"}, {gbuffer_.key}, [&](StageLog& log) {
+                    InterleavedGBuffer parts = interleave_gbuffer(*gbuffer_, n);
+                    log.counts["parts"] = parts.parts.size();
+                    log.bytes = parts.bytes();
+                    return parts;
+                });
+        } else {
+            job.stages.skip("interleave", "interleave=1: every VPL at every pixel");
+        }
+        job.stages.skip("shadow_maps", "the CPU gather traces shadow rays; a shadow-map gather would render "
+                                       "shadow_maps_rendered (the new VPLs) maps this frame");
+    }
+
+    std::optional<Frame> next() override {
+        if (done_) return std::nullopt;
+        done_ = true;
+        const Params& p = job_.params;
+        FrameVpls f = frame_vpls();
+        IirGatherSettings gs;
+        gs.clamp.mode = parse_clamp_mode(p.choice("clamp_mode"));
+        gs.clamp.c = static_cast<float>(p.number("clamp"));
+        gs.clamp.contribution_scale = 1.0f;  // the VPL powers are absolute
+        gs.interleave = p.int32("interleave");
+        gs.filter = parse_iir_filter(p.choice("filter"));
+        gs.max_depth = p.int32("max_depth");
+        gs.threads = p.int32("threads");
+        std::vector<std::string> reads = {"clamp_mode", "interleave", "max_depth"};
+        if (gs.clamp.mode != ClampMode::none) reads.push_back("clamp");
+        if (gs.interleave > 1) reads.push_back("filter");
+        const auto images = job_.stages.run<IirImages>(
+            "gather", reads, {gbuffer_.key, bvh_.key, f.content_hash}, [&](StageLog& log) {
+                IirImages im = gather_frame_cpu(f, *gbuffer_, parts_.value.get(), *bvh_, gs, job_.cancel.get());
+                log.counts = im.counts;
+                log.bytes = im.bytes();
+                return im;
+            });
+        return make_frame(f, *images);
+    }
+
+private:
+    SpotPose pose(uint32_t frame) const { return spot_pose(spot_, path_, diagonal_, frame); }
+
+    // The VPL state of frame k: cached, or advanced from the nearest cached frame before it (frame
+    // 0 from nothing). Every frame of a replay is a stage output of its own (key: the frame index).
+    Staged<IirFrameState> advance_to(uint32_t k) {
+        const std::vector<StageKey> base = {bvh_.key, materials_.key};
+        auto inputs = [&](uint32_t j) {
+            std::vector<StageKey> in = base;
+            in.push_back(StageKey(j) + 1);
+            return in;
+        };
+        std::shared_ptr<const IirFrameState> state;
+        uint32_t from = 0;
+        for (int64_t j = k; j >= 0; --j)
+            if (auto hit = job_.stages.cached<IirFrameState>("vpl_update", kStateReads, inputs(uint32_t(j)))) {
+                if (uint32_t(j) == k) return *hit;
+                state = hit->value;
+                from = uint32_t(j) + 1;
+                break;
+            }
+        const IirManager manager(*job_.scene, *bvh_, *materials_, settings_);
+        const auto start = std::chrono::steady_clock::now();
+        Staged<IirFrameState> out;
+        for (uint32_t j = from; j <= k; ++j) {
+            job_.throw_if_cancelled();
+            auto next = std::make_shared<const IirFrameState>(state ? manager.advance(*state, pose(j))
+                                                                    : manager.first(pose(j)));
+            if (j % kCheckpointEvery == 0 || j + kCheckpointEvery > k)
+                out = job_.stages.store<IirFrameState>("vpl_update", kStateReads, inputs(j), next, next->bytes());
+            state = std::move(next);
+        }
+        ordered_json counts = counts_json(state->counts);
+        counts["replayed_frames"] = k + 1 - from;
+        counts["vpl_count"] = state->vpls.size();
+        job_.stages.record("vpl_update", "ran", ms_since(start), std::move(counts));
+        return out;
+    }
+
+    // The seam's input: this frame's VPLs, their ids, which are new, which were deleted.
+    FrameVpls frame_vpls() const {
+        const IirFrameState& s = *state_;
+        FrameVpls f;
+        f.frame = s.frame;
+        f.spot = spot_light(s.pose, spot_.intensity);
+        f.set = frame_vpl_set(s, spot_.intensity, job_.scene->features.glossy, &order_);
+        for (uint32_t k : order_) {
+            f.ids.push_back(s.vpls[k].id);
+            f.is_new.push_back(s.vpls[k].born == s.frame ? 1 : 0);
+        }
+        for (const IirVpl& v : s.deleted) f.deleted.push_back(v.id);
+        uint64_t h = hash_combine(s.content_hash, std::bit_cast<uint32_t>(spot_.intensity.x));
+        h = hash_combine(h, std::bit_cast<uint32_t>(spot_.intensity.y));
+        f.content_hash = hash_combine(h, std::bit_cast<uint32_t>(spot_.intensity.z));
+        return f;
+    }
+
+    Frame make_frame(const FrameVpls& f, const IirImages& images) const {
+        const GBuffer& g = *gbuffer_;
+        const int w = g.width, h = g.height;
+        std::vector<float> color(images.direct.size());
+        for (size_t i = 0; i < color.size(); ++i) color[i] = images.direct[i] + images.indirect[i];
+        Frame frame;
+        frame.width = w;
+        frame.height = h;
+        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
+        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
+        frame.buffers["color"] = color_buffer;
+        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images.direct));
+        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images.indirect));
+        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
+        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
+        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+        frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_buffer(f));
+        add_disc_buffers(frame);
+
+        const IirFrameState& s = *state_;
+        ordered_json iir = counts_json(s.counts);
+        iir["frame"] = s.frame;
+        iir["moved"] = s.moved;
+        iir["disc_points"] = s.vpls.size();
+        iir["weight_sum"] = s.weight_sum;
+        iir["light"] = {{"source", spot_.source},
+                        {"position", {s.pose.position.x, s.pose.position.y, s.pose.position.z}},
+                        {"axis", {s.pose.axis().x, s.pose.axis().y, s.pose.axis().z}},
+                        {"intensity", {spot_.intensity.x, spot_.intensity.y, spot_.intensity.z}}};
+        frame.stats["iir"] = std::move(iir);
+        frame.stats["vpl_count"] = f.set.vpls.size();
+        frame.stats["light_paths"] = s.vpls.size();  // one ray from the spot per disc point
+        return frame;
+    }
+
+    Buffer vpl_buffer(const FrameVpls& f) const {
+        std::vector<std::string> names = {"x", "y", "z", "nx", "ny", "nz", "r", "g", "b", "kind", "bounce",
+                                          "id", "new", "weight", "u", "v"};
+        std::vector<std::vector<float>> columns(names.size(), std::vector<float>(f.set.vpls.size()));
+        for (size_t i = 0; i < f.set.vpls.size(); ++i) {
+            const Vpl& v = f.set.vpls[i];
+            const IirVpl& s = state_->vpls[order_[i]];
+            const float row[] = {v.position.x, v.position.y, v.position.z, v.normal.x, v.normal.y, v.normal.z,
+                                 v.power.x, v.power.y, v.power.z, float(v.kind), float(v.bounce), float(s.id),
+                                 float(f.is_new[i]), float(s.weight), float(s.disc.x), float(s.disc.y)};
+            for (size_t c = 0; c < names.size(); ++c) columns[c][i] = row[c];
+        }
+        Buffer b = Buffer::table("points", std::move(names), std::move(columns));
+        b.meta["help"] = "the frame's VPLs: position, normal, power Phi = I0 A (W), kind 0 diffuse / 1 glossy, "
+                         "bounce (always 1), stable id, new this frame, weight A (Voronoi area), disc point (u, v)";
+        return b;
+    }
+
+    void add_disc_buffers(Frame& frame) const {
+        const IirFrameState& s = *state_;
+        // disc_points: kept, new, and this frame's deleted at their last disc point
+        std::vector<std::string> names = {"id", "u", "v", "state", "reason", "weight", "escaped", "born"};
+        std::vector<std::vector<float>> cols(names.size());
+        auto row = [&](const IirVpl& v, float state, float reason, double weight) {
+            const float r[] = {float(v.id), float(v.disc.x), float(v.disc.y), state, reason, float(weight),
+                               v.escaped ? 1.0f : 0.0f, float(v.born)};
+            for (size_t c = 0; c < names.size(); ++c) cols[c].push_back(r[c]);
+        };
+        for (const IirVpl& v : s.vpls) row(v, v.born == s.frame ? 1.0f : 0.0f, -1.0f, v.weight);
+        for (size_t i = 0; i < s.deleted.size(); ++i) row(s.deleted[i], 2.0f, float(s.deleted_reason[i]), 0.0);
+        Buffer points = Buffer::table("points", std::move(names), std::move(cols));
+        points.meta["help"] = "the Nusselt disc: state 0 kept, 1 new, 2 deleted (reason 0 behind the spot, "
+                              "1 occluded, 2 lit from behind, 3 an escaped direction now hits, 4 worst, "
+                              "5 regenerated); escaped: its ray left the scene (no VPL)";
+        points.meta["states"] = {"kept", "new", "deleted"};
+        frame.buffers["disc_points"] = std::make_shared<Buffer>(std::move(points));
+
+        const DiscTriangulation t = triangulate(s);
+        std::vector<std::string> enames = {"a", "b", "x0", "y0", "x1", "y1"};
+        std::vector<std::vector<float>> ecols(enames.size());
+        for (const auto& e : t.delaunay_edges()) {
+            const float r[] = {float(e.a), float(e.b), float(e.pa.x), float(e.pa.y), float(e.pb.x), float(e.pb.y)};
+            for (size_t c = 0; c < enames.size(); ++c) ecols[c].push_back(r[c]);
+        }
+        Buffer edges = Buffer::table("lines", std::move(enames), std::move(ecols));
+        edges.meta["help"] = "Delaunay edges of the disc points (ids a, b): the worst VPL has the shortest ones";
+        frame.buffers["delaunay"] = std::make_shared<Buffer>(std::move(edges));
+
+        std::vector<std::string> vnames = {"cell", "id", "x", "y", "weight"};
+        std::vector<std::vector<float>> vcols(vnames.size());
+        uint32_t cell = 0;
+        for (const auto& c : t.voronoi_cells()) {
+            for (const DiscVec& q : disc_polygon_outline(c.polygon, 0.05)) {
+                const float r[] = {float(cell), float(c.id), float(q.x), float(q.y), float(c.area)};
+                for (size_t k = 0; k < vnames.size(); ++k) vcols[k].push_back(r[k]);
+            }
+            ++cell;
+        }
+        Buffer cells = Buffer::table("polygons", std::move(vnames), std::move(vcols));
+        cells.meta["help"] = "Voronoi cells clipped to the disc, one polygon per `cell` (rows are its vertices, arcs "
+                             "as chords); weight: the exact clipped area A, the VPL's share A / pi of the spot's power";
+        frame.buffers["voronoi"] = std::make_shared<Buffer>(std::move(cells));
+    }
+
+    RenderJob& job_;
+    Staged<Bvh> bvh_;
+    Staged<MaterialTable> materials_;
+    SceneSpot spot_;
+    SpotPath path_;
+    float diagonal_ = 1.0f;
+    IirSettings settings_;
+    Staged<IirFrameState> state_;
+    Staged<GBuffer> gbuffer_;
+    Staged<InterleavedGBuffer> parts_;
+    mutable std::vector<uint32_t> order_;  // frame_vpls' VPL i is state_->vpls[order_[i]]
+    bool done_ = false;
+};
+
+Schema iir_schema() {
+    Schema s = common_schema(3);  // one bounce: the VPLs are the light's first hits
+    s.integer("frame", 0, 0, 100000, "index of the frame in the light's path (frames advance from the previous one)")
+        .integer("vpls", 256, 1, 65536, "VPL budget: the most VPLs (disc points) alive at once")
+        .integer("new_vpls", 8, 1, 65536,
+                 "the most VPLs created per frame after the first (only they need new shadow maps)")
+        .choice("path", "orbit", {"orbit", "swing", "static"},
+                "the spot's path: orbit (circles, axis fixed), swing (tilts its axis), static")
+        .number("path_radius", 0.1, 0.0, 10.0, "orbit radius, as a fraction of the scene's bounding-box diagonal")
+        .number("path_swing_deg", 45.0, 0.0, 90.0, "swing: the largest tilt of the spot's axis, degrees")
+        .number("path_period", 120.0, 1.0, 1e6, "frames per cycle of the path")
+        .integer("path_hold", 0, 0, 100000, "from this frame on the light holds still (0: it never stops)")
+        .choice("update", "incremental", {"incremental", "regenerate", "regenerate_fixed"},
+                "incremental (Laine et al. 2007); regenerate: all VPLs new every frame from a new pattern; "
+                "regenerate_fixed: all new every frame from the same pattern (the baselines)")
+        .number("replace_ratio", 1.0, 0.0, kInfinity,
+                "a moving light trades the worst VPL for the best spot while the spot's empty-circle radius exceeds "
+                "this times the worst's shortest Delaunay edge, and the worst is not new (0: spend the per-frame "
+                "budget; inf: only invalid VPLs are replaced)")
+        .number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
+        .choice("clamp_mode", "distance", clamp_mode_names(),
+                "distance: 1/max(d^2, c^2); geometry: min(G, c); brdf: min(c, BRDF); contribution: one VPL adds at "
+                "most c (luminance) to a pixel; none")
+        .integer("interleave", 1, 1, 64, "n of the n x n interleaved-sampling pattern (1 = every VPL at every pixel)")
+        .choice("filter", "geometry", {"none", "box", "geometry"},
+                "after interleaved sampling: no filter, an n x n box, or the geometry-aware n x n filter");
+    return s;
+}
+
+}  // namespace
+
+Method iir_method() {
+    return {"iir", "Incremental Instant Radiosity: VPLs reused from frame to frame under a moving spot light",
+            // visibility: rays for now (the CPU gather); shadow maps once a GL gather serves the seam
+            "rays", iir_schema(), [](RenderJob& job) { return std::make_unique<IirStream>(job); }};
+}
+
+}  // namespace ml

@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""Frame times of Incremental Instant Radiosity (`iir`) on the cathedral, against regenerating every
+VPL every frame.
+
+The issue's set-up: `cathedral.glb` at 512x384, a budget of 256 VPLs and 8 new VPLs per frame, the
+spot on its default orbit. Frame 0 (which creates all 256 VPLs, builds the BVH and the G-buffer) is
+a warm-up; frames 1..N are timed one by one, as a viewer stepping `frame` would ask for them. For
+each frame: the wall time of the render call, and the stages' own milliseconds from the stats
+(vpl_update: delete, reproject, delete, create, weigh; gather: the direct light, the indirect light,
+the interleaving filter), and the counts (VPLs created, shadow maps a shadow-map gather would render,
+rays). Two gathers: every VPL at every pixel (interleave 1), and the lesson's Sibenik step
+(interleave 4 with the geometry-aware filter). And the same frames with `update=regenerate` (all 256
+VPLs new every frame: the Instant Radiosity baseline with the same budget): the ratio of frame times,
+of VPL-update times, and of shadow maps per frame.
+
+The gather here is the CPU ray-traced one (visibility by Embree rays, not shadow maps), so it costs
+the same whether the VPLs are new or reused: the frame-time ratio shows that, and the shadow-map
+ratio is what a shadow-map gather (ir-gl's) would gain. Medians over the frames; wall times on a
+shared machine only ever grow, so the best frame is reported too.
+
+    .venv/bin/python tests/bench/iir_frames.py [--frames 20] [--quick] [--out out/bench/iir_frames.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import manylights as ml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run(session: ml.Session, frames: int, **params: Any) -> dict[str, Any]:
+    # a fresh cache per configuration (one session, cleared): frame 0 is the warm-up
+    session.clear_cache()
+    session.render("iir", frame=0, **params)
+    rows = []
+    for k in range(1, frames + 1):
+        start = time.perf_counter()
+        f = session.render("iir", frame=k, **params)
+        wall = (time.perf_counter() - start) * 1e3
+        st, s = f.stats["stages"], f.stats["iir"]
+        gather = st["gather"]
+        rows.append({
+            "frame": k,
+            "wall_ms": wall,
+            "vpl_update_ms": st["vpl_update"]["ms"],
+            "gbuffer_ms": st["gbuffer"]["ms"],
+            "gather_ms": gather["ms"],
+            "direct_ms": gather.get("direct_ms", 0.0),
+            "indirect_ms": gather.get("indirect_ms", 0.0),
+            "filter_ms": gather.get("filter_ms", 0.0),
+            "gather_status": gather["status"],
+            "created": s["created"],
+            "deleted": s["deleted"],
+            "reprojected": s["reprojected"],
+            "shadow_maps_rendered": s["shadow_maps_rendered"],
+            "vpl_count": f.stats["vpl_count"],
+            "indirect_rays": gather.get("indirect_rays", 0),
+            "update_rays": s["occlusion_rays"] + s["creation_rays"],
+        })
+    keys = [k for k in rows[0] if k not in ("frame", "gather_status")]
+    median = {k: statistics.median(r[k] for r in rows) for k in keys}
+    best = {k: min(r[k] for r in rows) for k in ("wall_ms", "vpl_update_ms", "gather_ms")}
+    return {"params": params, "median": median, "best": best, "fps_median": 1e3 / median["wall_ms"], "frames": rows}
+
+
+def ratio(a: float, b: float) -> float | None:
+    return a / b if b > 0 else None
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--quick", action="store_true", help="5 frames at 128x96 (a smoke run)")
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "bench" / "iir_frames.json")
+    args = parser.parse_args()
+    frames, width, height = (5, 128, 96) if args.quick else (args.frames, 512, 384)
+
+    session = ml.Session(str(ROOT / "scenes" / "cathedral.glb"))
+    base = dict(width=width, height=height, vpls=256, new_vpls=8)
+    report: dict[str, Any] = {
+        "scene": "cathedral.glb",
+        "triangles": session.render("iir", width=4, height=4).stats["stages"]["bvh"].get("triangles"),
+        "width": width, "height": height, "vpls": 256, "new_vpls": 8, "frames": frames,
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "gather": "CPU ray-traced (cpu/vpl_gather through incremental/iir_gather)",
+        "configs": {},
+    }
+    for name, extra in (("full", dict(interleave=1)), ("interleave4_geometry", dict(interleave=4, filter="geometry"))):
+        inc = run(session, frames, **base, **extra)
+        regen = run(session, frames, **base, **extra, update="regenerate")
+        report["configs"][name] = {
+            "incremental": inc,
+            "regenerate": regen,
+            "ratio_regenerate_over_incremental": {
+                "frame_ms": ratio(regen["median"]["wall_ms"], inc["median"]["wall_ms"]),
+                "vpl_update_ms": ratio(regen["median"]["vpl_update_ms"], inc["median"]["vpl_update_ms"]),
+                "shadow_maps_per_frame": ratio(regen["median"]["shadow_maps_rendered"],
+                                               inc["median"]["shadow_maps_rendered"]),
+                "update_rays": ratio(regen["median"]["update_rays"], inc["median"]["update_rays"]),
+            },
+        }
+
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2))
+    print(f"iir on {report['scene']} ({report['triangles']} triangles), {width}x{height}, 256 VPLs, 8 new per "
+          f"frame, frames 1..{frames}, medians (best):")
+    for name, c in report["configs"].items():
+        for mode in ("incremental", "regenerate"):
+            m, b = c[mode]["median"], c[mode]["best"]
+            print(f"  {name:22s} {mode:12s} {m['wall_ms']:8.1f} ms/frame ({b['wall_ms']:7.1f})  "
+                  f"{c[mode]['fps_median']:5.2f} fps | vpl_update {m['vpl_update_ms']:6.2f} ms, "
+                  f"gather {m['gather_ms']:8.1f} ms (direct {m['direct_ms']:.1f}, indirect {m['indirect_ms']:.1f}, "
+                  f"filter {m['filter_ms']:.1f}) | created {m['created']:.0f}, "
+                  f"shadow maps {m['shadow_maps_rendered']:.0f}, indirect rays {m['indirect_rays']:.0f}")
+        r = c["ratio_regenerate_over_incremental"]
+        print(f"  {name:22s} regenerate / incremental: frame {r['frame_ms']:.2f}x, vpl_update "
+              f"{r['vpl_update_ms']:.1f}x, shadow maps per frame {r['shadow_maps_per_frame']:.0f}x, "
+              f"update rays {r['update_rays']:.2f}x")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
