@@ -103,7 +103,7 @@ bench: build bench-deps
 
 ## fuzz: the glTF loader under libFuzzer (clang, ASan + UBSan) in build/fuzz for FUZZ_SECONDS; crash inputs land
 ## in build/fuzz/crashes/ (fix the loader, then commit the input to tests/fuzz/regressions/)
-fuzz: deps
+fuzz: system-deps venv
 	$(PY) tests/fuzz/run.py --seconds $(FUZZ_SECONDS)
 
 ## clean: build and output folders; distclean also the .venv and npm folders

@@ -13,8 +13,8 @@ packages=(
   build-essential cmake ninja-build pkg-config
   # renderer libraries (Embree 3.13, tinygltf 2.7, OpenEXR 3.1, GLM, nlohmann-json, CGAL 5.5, stb)
   libembree-dev libtinygltf-dev libopenexr-dev libglm-dev nlohmann-json3-dev libcgal-dev libstb-dev
-  # C++ tests
-  libgtest-dev googletest
+  # C++ tests; the glTF-loader fuzzer (clang with libFuzzer and the sanitizer runtimes)
+  libgtest-dev googletest clang libclang-rt-14-dev
   # headless OpenGL 4.5 through EGL (Mesa llvmpipe on CPU machines)
   libegl-dev libgl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri libgbm1
   # checks of the repository frame, browser tests, the Mitsuba 3 bench (llvm_ad_rgb needs LLVM >= 16)

@@ -288,10 +288,12 @@ def spot_in_a_closed_box(generator: ModuleType, out: Path, pointing: tuple[float
     return write_scene(generator.Scene("spot-in-a-box", g), out)
 
 
-def test_light_inside_geometry_lights_nothing_outside(generator: ModuleType, tmp_path: Path) -> None:
+@pytest.mark.parametrize("gather", ["rays", "shadow_maps"])
+def test_light_inside_geometry_lights_nothing_outside(generator: ModuleType, tmp_path: Path, gather: str) -> None:
     session = spot_in_a_closed_box(generator, tmp_path)
     for k in range(4):  # a small orbit inside the cube
-        f = session.render("iir", width=16, height=16, frame=k, vpls=64, new_vpls=8, path_radius=0.02, path_period=8)
+        f = session.render("iir", width=16, height=16, frame=k, vpls=64, new_vpls=8, path_radius=0.02, path_period=8,
+                           gather=gather)
         assert f.stats["nonfinite"] == 0
         assert abs(f.stats["iir"]["weight_sum"] / math.pi - 1.0) < 1e-6
         v = f.buffers["vpls"]
@@ -299,7 +301,12 @@ def test_light_inside_geometry_lights_nothing_outside(generator: ModuleType, tmp
         inside = (np.abs(v["x"]) <= 0.5 + 1e-4) & (v["y"] >= 0.5 - 1e-4) & (v["y"] <= 1.5 + 1e-4) & \
                  (np.abs(v["z"]) <= 0.5 + 1e-4)
         assert inside.all()
-        assert np.all(f.image == 0.0)  # neither the spot nor its VPLs reach anything outside
+        # neither the spot nor its VPLs reach anything outside: exactly, with rays; with shadow maps a
+        # pair at grazing incidence may pass the depth bias and add a negligible amount (~1e-14)
+        if gather == "rays":
+            assert np.all(f.image == 0.0)
+        else:
+            assert f.image.max() < 1e-9
     assert f.stats["iir"]["reprojected"] > 0
 
 
@@ -384,11 +391,31 @@ def test_stages_rerun_only_what_a_parameter_changes(spot: ml.Session) -> None:
 # Interleaved sampling and the filters
 
 
+def test_only_new_vpls_render_shadow_maps(spot: ml.Session) -> None:
+    """gather=shadow_maps: a VPL keeps its map while it lives; each frame renders maps for its new VPLs
+    (and the moving spot's own cube map), reuses the rest, and a still frame renders nothing."""
+    params = {"width": 32, "height": 32, "vpls": 64, "new_vpls": 8, "path_period": 60}
+    frame0 = spot.render("iir", frame=0, **params)
+    first = frame0.stats["stages"]["shadow_maps"]
+    assert first["vpl_maps_rendered"] == frame0.stats["vpl_count"] > 32 and first["vpl_maps_reused"] == 0
+    for k in (1, 2, 3):
+        f = spot.render("iir", frame=k, **params)
+        stage = f.stats["stages"]["shadow_maps"]
+        created = f.stats["iir"]["created"]
+        assert stage["vpl_maps_rendered"] == created <= 8
+        assert stage["vpl_maps_reused"] == f.stats["vpl_count"] - created
+        assert f.stats["nonfinite"] == 0
+    held = {**params, "path_hold": 5}
+    spot.render("iir", frame=6, **held)
+    still = spot.render("iir", frame=7, **held).stats["stages"]
+    assert still["shadow_maps"]["status"] == "reused" and still["gather"]["status"] == "reused"
+
+
 def test_interleaved_sampling_and_the_geometry_aware_filter(spot: ml.Session) -> None:
-    full = spot.render("iir", width=64, height=64, frame=0)
+    full = spot.render("iir", width=64, height=64, frame=0, gather="rays")
     ref = full.buffers["indirect"].astype(np.float64)
     def err(**p):
-        f = spot.render("iir", width=64, height=64, frame=0, interleave=4, **p)
+        f = spot.render("iir", width=64, height=64, frame=0, interleave=4, gather="rays", **p)
         im = f.buffers["indirect"].astype(np.float64)
         return abs(im.mean() / ref.mean() - 1.0), np.abs(im - ref).mean() / ref.mean(), f
     mean_none, l1_none, f = err(filter="none")

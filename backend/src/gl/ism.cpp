@@ -99,7 +99,7 @@ std::vector<float> pull_push(std::vector<float>& d, int width, int height, int t
 IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<ShadowCaster> casters,
                     const IsmSettings& s) {
     const int res = s.resolution;
-    if (res < 1 || (res & (res - 1)) != 0) throw std::invalid_argument("ism_res must be a power of two");
+    if (res < 1 || (res & (res - 1)) != 0) throw std::invalid_argument("shadow_map_res must be a power of two for pull-push");
     IsmAtlas out;
     ShadowMapAtlas& atlas = out.atlas;
     static std::atomic<uint64_t> serials{1u << 30};

@@ -58,7 +58,57 @@ const Programs& programs() {
 
 void set3(const Program& program, const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); }
 
+// Tiles in a near-square grid, each caster's consecutive.
+void lay_out(ShadowMapAtlas& atlas) {
+    int tiles = 0;
+    atlas.first_tile.clear();
+    for (const ShadowCaster& c : atlas.casters) {
+        atlas.first_tile.push_back(tiles);
+        tiles += tiles_of(c.projection);
+    }
+    atlas.columns = std::max(1, int(std::ceil(std::sqrt(double(tiles)))));
+    atlas.rows = std::max(1, (tiles + atlas.columns - 1) / atlas.columns);
+}
+
+// Texel (x, y) of tile t in the atlas's distances.
+size_t texel_index(const ShadowMapAtlas& atlas, int tile, int x, int y) {
+    const int r = atlas.resolution;
+    return size_t((tile / atlas.columns) * r + y) * atlas.width() + size_t((tile % atlas.columns) * r + x);
+}
+
 }  // namespace
+
+std::vector<float> caster_tiles(const ShadowMapAtlas& atlas, size_t caster) {
+    const int r = atlas.resolution, n = tiles_of(atlas.casters[caster].projection);
+    std::vector<float> out(size_t(n) * r * r);
+    for (int t = 0; t < n; ++t)
+        for (int y = 0; y < r; ++y)
+            for (int x = 0; x < r; ++x)
+                out[(size_t(t) * r + y) * r + x] = atlas.distances[texel_index(atlas, atlas.first_tile[caster] + t, x, y)];
+    return out;
+}
+
+ShadowMapAtlas assemble_atlas(std::vector<ShadowCaster> casters, int resolution, float near_plane,
+                              const std::vector<const std::vector<float>*>& tiles) {
+    static std::atomic<uint64_t> serials{1ull << 40};
+    ShadowMapAtlas atlas;
+    atlas.serial = ++serials;
+    atlas.resolution = resolution;
+    atlas.near_plane = near_plane;
+    atlas.casters = std::move(casters);
+    lay_out(atlas);
+    atlas.distances.assign(size_t(atlas.width()) * atlas.height(), std::numeric_limits<float>::max());
+    const int r = resolution;
+    for (size_t i = 0; i < atlas.casters.size(); ++i) {
+        const int n = tiles_of(atlas.casters[i].projection);
+        if (!tiles[i] || tiles[i]->size() != size_t(n) * r * r) throw std::invalid_argument("assemble_atlas: a map of the wrong size");
+        for (int t = 0; t < n; ++t)
+            for (int y = 0; y < r; ++y)
+                for (int x = 0; x < r; ++x)
+                    atlas.distances[texel_index(atlas, atlas.first_tile[i] + t, x, y)] = (*tiles[i])[(size_t(t) * r + y) * r + x];
+    }
+    return atlas;
+}
 
 ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
                                   int resolution, const std::atomic<bool>* cancel) {
@@ -69,13 +119,8 @@ ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::v
     atlas.serial = ++serials;
     atlas.resolution = resolution;
     atlas.casters = std::move(casters);
-    int tiles = 0;
-    for (const ShadowCaster& c : atlas.casters) {
-        atlas.first_tile.push_back(tiles);
-        tiles += tiles_of(c.projection);
-    }
-    atlas.columns = std::max(1, int(std::ceil(std::sqrt(double(tiles)))));
-    atlas.rows = std::max(1, (tiles + atlas.columns - 1) / atlas.columns);
+    lay_out(atlas);
+    const int tiles = atlas.first_tile.empty() ? 0 : atlas.first_tile.back() + tiles_of(atlas.casters.back().projection);
     const float diagonal = std::max(scene.bounds.diagonal(), 1e-30f);
     atlas.near_plane = 1e-5f * diagonal;
     if (tiles == 0) return atlas;

@@ -57,6 +57,15 @@ struct ShadowMapAtlas {
 ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::vector<ShadowCaster> casters,
                                   int resolution, const std::atomic<bool>* cancel = nullptr);
 
+// The tiles of caster i (tiles_of its projection, each resolution^2 texels in GL order), one after
+// the other: what a map is, apart from its place in the atlas.
+std::vector<float> caster_tiles(const ShadowMapAtlas& atlas, size_t caster);
+
+// An atlas of `casters` made of maps rendered before (tiles[i]: caster i's, as caster_tiles gives
+// them), laid out as render_shadow_maps lays them out: incremental IR keeps a VPL's map while it lives.
+ShadowMapAtlas assemble_atlas(std::vector<ShadowCaster> casters, int resolution, float near_plane,
+                              const std::vector<const std::vector<float>*>& tiles);
+
 // The face table both the renders and the lookups use (shaders/shadow_lookup.glsl mirrors it):
 // a face looks along `a` (in the caster's frame), with film axes `b` and `c`; film t = c.l / a.l
 // spans [t_lo, 1] (half faces of a hemicube: [0, 1]). Tile `tile` of the map, rows [row0, row0 + rows).

@@ -9,8 +9,10 @@
 // The session's stage cache keeps every frame's VPL state, so stepping `frame` forward costs one
 // update, and random access to frame k replays from the nearest cached state. The gather goes
 // through one seam (incremental/frame_vpls.h: the frame's VPLs with stable ids, new ones marked),
-// served here by the CPU ray-traced gather; its cache key is the VPL set's content, so a frame
-// whose light did not move gathers nothing new either.
+// served by the GL device (gather = shadow_maps: every VPL keeps its shadow map while it lives, so a
+// frame renders maps for its new VPLs only, plus the moving spot's own cube map; then the deferred
+// gather, interleaving and filter of ir-gl) or by the CPU ray-traced gather (gather = rays). Its
+// cache key is the VPL set's content, so a frame whose light did not move gathers nothing new either.
 #include <bit>
 #include <string>
 
@@ -19,6 +21,7 @@
 #include "incremental/spot_path.h"
 #include "incremental/vpl_manager.h"
 #include "methods/recipes.h"
+#include "methods/shadow_map_stages.h"
 #include "pipeline/scene_stages.h"
 
 namespace ml {
@@ -70,19 +73,25 @@ public:
         settings_.seed = static_cast<uint64_t>(p.integer("seed"));
         state_ = advance_to(static_cast<uint32_t>(p.integer("frame")));
 
-        gbuffer_ = job.stages.run<GBuffer>("gbuffer", kGbufferReads, {bvh_.key, materials_.key}, [&](StageLog& log) {
-            const PinholeCamera camera(job.camera, job.width(), job.height());
-            // One receiver at each pixel centre, as a rasterised G-buffer has.
-            GBuffer g = make_gbuffer(*job.scene, *bvh_, *materials_, camera, 1, 0, p.int32("max_depth"),
-                                     p.int32("threads"));
-            size_t valid = 0;
-            for (const Receiver& r : g.receivers) valid += r.segments > 0;
-            log.counts["receivers"] = valid;
-            log.bytes = g.bytes();
-            return g;
-        });
+        gl_gather_ = p.choice("gather") == "shadow_maps";
+        if (gl_gather_) {
+            gl_device();  // or a clear error now: no GL device
+            gbuffer_ = raster_gbuffer_stage(job, bvh_, materials_);
+        } else {
+            gbuffer_ = job.stages.run<GBuffer>("gbuffer", kGbufferReads, {bvh_.key, materials_.key}, [&](StageLog& log) {
+                const PinholeCamera camera(job.camera, job.width(), job.height());
+                // One receiver at each pixel centre, as a rasterised G-buffer has.
+                GBuffer g = make_gbuffer(*job.scene, *bvh_, *materials_, camera, 1, 0, p.int32("max_depth"),
+                                         p.int32("threads"));
+                size_t valid = 0;
+                for (const Receiver& r : g.receivers) valid += r.segments > 0;
+                log.counts["receivers"] = valid;
+                log.bytes = g.bytes();
+                return g;
+            });
+        }
         const int n = p.int32("interleave");
-        if (n > 1) {
+        if (n > 1 && !gl_gather_) {
             parts_ = job.stages.run<InterleavedGBuffer>(
                 "interleave", {"interleave"}, {gbuffer_.key}, [&](StageLog& log) {
                     InterleavedGBuffer parts = interleave_gbuffer(*gbuffer_, n);
@@ -91,10 +100,12 @@ public:
                     return parts;
                 });
         } else {
-            job.stages.skip("interleave", "interleave=1: every VPL at every pixel");
+            job.stages.skip("interleave", gl_gather_ ? "the GL gather interleaves by pixel position"
+                                                     : "interleave=1: every VPL at every pixel");
         }
-        job.stages.skip("shadow_maps", "the CPU gather traces shadow rays; a shadow-map gather would render "
-                                       "shadow_maps_rendered (the new VPLs) maps this frame");
+        if (!gl_gather_)
+            job.stages.skip("shadow_maps", "gather=rays: the CPU gather traces shadow rays; gather=shadow_maps "
+                                           "renders maps for the new VPLs only (shadow_maps_rendered)");
     }
 
     std::optional<Frame> next() override {
@@ -102,6 +113,7 @@ public:
         done_ = true;
         const Params& p = job_.params;
         FrameVpls f = frame_vpls();
+        if (gl_gather_) return gl_frame(f);
         IirGatherSettings gs;
         gs.clamp.mode = parse_clamp_mode(p.choice("clamp_mode"));
         gs.clamp.c = static_cast<float>(p.number("clamp"));
@@ -124,6 +136,105 @@ public:
     }
 
 private:
+    // The GL path: the frame's VPLs and the spot (a light VPL: its cube map is the direct light's
+    // shadow map), each VPL's map from the cache while the VPL lives, the new ones rendered.
+    Frame gl_frame(const FrameVpls& f) {
+        RenderJob& job = job_;
+        const Params& p = job.params;
+        auto set = std::make_shared<VplSet>(f.set);
+        Vpl light;
+        light.position = f.spot.position;
+        light.normal = vec3(0.0f);
+        light.intensity = f.spot.intensity;
+        light.power = f.spot.intensity;
+        light.target = f.spot.position;
+        light.emitter = VplEmitter::punctual_light;
+        light.bounce = 0;
+        light.light = 0;
+        light.extra = static_cast<uint32_t>(set->punctual.size());
+        set->punctual.push_back({f.spot});
+        set->vpls.push_back(light);
+        const Staged<VplSet> vpls{set, hash_combine(f.content_hash, 0x6c69676874ull)};
+        const gl::Projection hemisphere = gl::parse_hemisphere_projection(p.choice("shadow_map"));
+        const int res = p.int32("shadow_map_res");
+        const std::vector<std::string> map_reads = {"shadow_map", "shadow_map_res"};
+
+        uint64_t rendered = 0, reused = 0, renders = 0;
+        const Staged<VplShadowMaps> maps =
+            job.stages.run<VplShadowMaps>("shadow_maps", map_reads, {bvh_.key, vpls.key}, [&](StageLog& log) {
+                VplShadowMaps m;
+                m.casters = gl::vpl_casters(*set, *job.scene, hemisphere);
+                const size_t n = m.casters.casters.size();
+                // A VPL's map depends on where it is: cached under its id and position.
+                auto map_key = [&](size_t k) {
+                    const Vpl& v = set->vpls[k];
+                    uint64_t h = hash_combine(f.ids[k], std::bit_cast<uint32_t>(v.target.x));
+                    h = hash_combine(h, std::bit_cast<uint32_t>(v.target.y));
+                    h = hash_combine(h, std::bit_cast<uint32_t>(v.target.z));
+                    h = hash_combine(h, std::bit_cast<uint32_t>(v.normal.x));
+                    h = hash_combine(h, std::bit_cast<uint32_t>(v.normal.y));
+                    return hash_combine(h, std::bit_cast<uint32_t>(v.normal.z));
+                };
+                std::vector<std::shared_ptr<const std::vector<float>>> tiles(n);
+                std::vector<size_t> missing;  // casters to render: the new VPLs', and the moving spot's
+                std::vector<size_t> owner(n, SIZE_MAX);  // caster -> its VPL (SIZE_MAX: the spot)
+                for (size_t k = 0; k + 1 < set->vpls.size(); ++k) owner[size_t(m.casters.vpl_map[k])] = k;
+                for (size_t c = 0; c < n; ++c) {
+                    if (owner[c] != SIZE_MAX)
+                        if (auto hit = job.stages.cached<std::vector<float>>("vpl_shadow_map", map_reads,
+                                                                             {bvh_.key, map_key(owner[c])})) {
+                            tiles[c] = hit->value;
+                            ++reused;
+                            continue;
+                        }
+                    missing.push_back(c);
+                }
+                std::vector<gl::ShadowCaster> todo;
+                for (size_t c : missing) todo.push_back(m.casters.casters[c]);
+                gl::ShadowMapAtlas fresh;
+                try {
+                    fresh = gl::render_shadow_maps(*job.scene, bvh_.key, todo, res, job.cancel.get());
+                } catch (const std::invalid_argument& e) {
+                    throw ParamError("shadow_map_res", e.what());
+                }
+                job.throw_if_cancelled();
+                renders = fresh.renders;
+                for (size_t i = 0; i < missing.size(); ++i) {
+                    auto t = std::make_shared<const std::vector<float>>(gl::caster_tiles(fresh, i));
+                    tiles[missing[i]] = t;
+                    if (owner[missing[i]] != SIZE_MAX) {
+                        job.stages.store<std::vector<float>>("vpl_shadow_map", map_reads,
+                                                             {bvh_.key, map_key(owner[missing[i]])}, t,
+                                                             t->size() * sizeof(float));
+                        ++rendered;
+                    }
+                }
+                std::vector<const std::vector<float>*> views(n);
+                for (size_t c = 0; c < n; ++c) views[c] = tiles[c].get();
+                m.atlas = gl::assemble_atlas(m.casters.casters, res, fresh.near_plane, views);
+                m.atlas.renders = renders;
+                m.atlas.render_ms = fresh.render_ms;
+                m.image = shadow_map_image(m.atlas);
+                log.counts["maps"] = n;
+                log.counts["vpl_maps_rendered"] = rendered;
+                log.counts["vpl_maps_reused"] = reused;
+                log.counts["renders"] = renders;
+                log.counts["gl_ms"] = fresh.render_ms;
+                log.bytes = m.atlas.bytes() + m.image->bytes();
+                return m;
+            });
+        job.throw_if_cancelled();
+        const Staged<gl::GatherImages> gathered =
+            deferred_gather_stage(job, vpls, maps.key, maps->casters, maps->atlas, gbuffer_);
+        const Staged<gl::GatherImages> filtered = filter_stage(job, gbuffer_, gathered);
+        Frame frame = compose_gathered(*gbuffer_, *set, *gathered, *filtered, nullptr);
+        frame.buffers["shadow_maps"] = maps->image;
+        frame.stats["shadow_maps"] = maps->atlas.casters.size();
+        frame.stats["gl"] = {{"platform", gl_device().info().platform}, {"renderer", gl_device().info().renderer}};
+        finish_frame(frame, f);
+        return frame;
+    }
+
     SpotPose pose(uint32_t frame) const { return spot_pose(spot_, path_, diagonal_, frame); }
 
     // The VPL state of frame k: cached, or advanced from the nearest cached frame before it (frame
@@ -182,23 +293,25 @@ private:
 
     Frame make_frame(const FrameVpls& f, const IirImages& images) const {
         const GBuffer& g = *gbuffer_;
-        const int w = g.width, h = g.height;
-        std::vector<float> color(images.direct.size());
-        for (size_t i = 0; i < color.size(); ++i) color[i] = images.direct[i] + images.indirect[i];
-        Frame frame;
-        frame.width = w;
-        frame.height = h;
-        auto color_buffer = std::make_shared<Buffer>(Buffer::image(w, h, 3, std::move(color)));
-        frame.image = std::shared_ptr<const std::vector<float>>(color_buffer, &color_buffer->pixels);
-        frame.buffers["color"] = color_buffer;
-        frame.buffers["direct"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images.direct));
-        frame.buffers["indirect"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, images.indirect));
-        frame.buffers["albedo"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.albedo));
-        frame.buffers["normal"] = std::make_shared<Buffer>(Buffer::image(w, h, 3, g.normal));
-        frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(w, h, 1, g.depth));
+        std::vector<float> direct = images.direct, color(images.direct.size());
+        for (size_t i = 0; i < color.size(); ++i) {
+            direct[i] += g.emitted[i];  // what the camera sees of the emitters (through mirrors)
+            color[i] = direct[i] + images.indirect[i];
+        }
+        Frame frame = Frame::of_image(g.width, g.height, std::move(color));
+        frame.add_image("direct", 3, std::move(direct));
+        frame.add_image("indirect", 3, images.indirect);
+        frame.add_image("albedo", 3, g.albedo);
+        frame.add_image("normal", 3, g.normal);
+        frame.add_image("depth", 1, g.depth);
+        finish_frame(frame, f);
+        return frame;
+    }
+
+    // What both gathers' frames carry: the VPLs, the disc, and the frame's counts.
+    void finish_frame(Frame& frame, const FrameVpls& f) const {
         frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_buffer(f));
         add_disc_buffers(frame);
-
         const IirFrameState& s = *state_;
         ordered_json iir = counts_json(s.counts);
         iir["frame"] = s.frame;
@@ -212,7 +325,6 @@ private:
         frame.stats["iir"] = std::move(iir);
         frame.stats["vpl_count"] = f.set.vpls.size();
         frame.stats["light_paths"] = s.vpls.size();  // one ray from the spot per disc point
-        return frame;
     }
 
     Buffer vpl_buffer(const FrameVpls& f) const {
@@ -290,6 +402,7 @@ private:
     Staged<GBuffer> gbuffer_;
     Staged<InterleavedGBuffer> parts_;
     mutable std::vector<uint32_t> order_;  // frame_vpls' VPL i is state_->vpls[order_[i]]
+    bool gl_gather_ = true;
     bool done_ = false;
 };
 
@@ -318,7 +431,15 @@ Schema iir_schema() {
                 "most c (luminance) to a pixel; none")
         .integer("interleave", 1, 1, 64, "n of the n x n interleaved-sampling pattern (1 = every VPL at every pixel)")
         .choice("filter", "geometry", {"none", "box", "geometry"},
-                "after interleaved sampling: no filter, an n x n box, or the geometry-aware n x n filter");
+                "after interleaved sampling: no filter, an n x n box, or the geometry-aware n x n filter")
+        .number("depth_tolerance", 0.05, 0.0, 10.0,
+                "geometry filter (gather=shadow_maps): the largest relative difference of the distance from the eye")
+        .number("normal_tolerance", 0.9, -1.0, 1.0,
+                "geometry filter (gather=shadow_maps): the least cosine between the normals")
+        .choice("gather", "shadow_maps", {"shadow_maps", "rays"},
+                "shadow_maps: the GL device, a map per VPL kept while the VPL lives (only new VPLs render one); "
+                "rays: the CPU's ray-traced gather");
+    add_shadow_map_params(s);
     return s;
 }
 
@@ -326,8 +447,7 @@ Schema iir_schema() {
 
 Method iir_method() {
     return {"iir", "Incremental Instant Radiosity: VPLs reused from frame to frame under a moving spot light",
-            // visibility: rays for now (the CPU gather); shadow maps once a GL gather serves the seam
-            "rays", iir_schema(), [](RenderJob& job) { return std::make_unique<IirStream>(job); }};
+            "shadow maps", iir_schema(), [](RenderJob& job) { return std::make_unique<IirStream>(job); }};
 }
 
 }  // namespace ml

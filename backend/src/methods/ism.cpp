@@ -102,7 +102,10 @@ public:
         // Casters: a paraboloid map per VPL (from just off its surface, as the classic maps).
         const gl::VplCasters casters = gl::vpl_casters(*vpls, *job.scene, gl::Projection::paraboloid);
         const bool imperfect = p.boolean("imperfect");
-        const int points_per_vpl = p.int32("ism_points");
+        // Points per VPL, and at most kMaxSplats in all: beyond that a frame would splat for minutes.
+        constexpr int64_t kMaxSplats = int64_t(1) << 25;
+        const int points_per_vpl = int(std::min<int64_t>(
+            p.integer("ism_points"), std::max<int64_t>(1, kMaxSplats / std::max<int64_t>(1, vpls->vpls.size()))));
         Staged<gl::IsmPoints> points;
         if (imperfect) {
             points = job.stages.run<gl::IsmPoints>("ism_points", {"ism_points", "seed"}, {bvh.key, vpls.key},
@@ -137,7 +140,8 @@ public:
                     a.raw = a.atlas.distances;
                 }
             } catch (const std::invalid_argument& e) {
-                throw ParamError(imperfect ? "vpls" : "shadow_map_res", e.what());
+                const std::string what = e.what();
+                throw ParamError(!imperfect || what.rfind("shadow_map_res", 0) == 0 ? "shadow_map_res" : "vpls", what);
             }
             job.throw_if_cancelled();  // an incomplete atlas is never cached
             log.counts["maps"] = a.atlas.casters.size();
@@ -209,6 +213,7 @@ public:
         }
         frame.stats["shadow_maps"] = atlas.casters.size();
         frame.stats["points_splatted"] = maps->points_splatted;
+        frame.stats["points_per_vpl"] = points_per_vpl;
         frame.stats["gl"] = {{"platform", device.info().platform}, {"renderer", device.info().renderer}};
         return frame;
     }
@@ -227,7 +232,8 @@ Schema ism_schema() {
         .integer("rsm_res", 256, 8, 4096, "vpl_source=rsm: the RSM's resolution")
         .boolean("imperfect", true, "imperfect shadow maps from points; false: classic paraboloid maps of the same VPLs")
         .integer("shadow_map_res", 32, 2, 1024, "texels across one VPL's depth map (a power of two for pull-push)")
-        .integer("ism_points", 8192, 0, 1 << 20, "points splatted per VPL (the paper: about 8k)")
+        .integer("ism_points", 8192, 0, 1 << 20,
+                 "points splatted per VPL (the paper: about 8k), at most 2^25 in all (stats: points_per_vpl)")
         .boolean("pull_push", true, "fill the holes between the points by pull-push, per tile")
         .integer("ism_vpl", 0, 0, 1 << 22, "the VPL whose points buffer ism_points shows")
         .number("shadow_bias", 0.05, 0.0, 1.0,

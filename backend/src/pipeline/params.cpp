@@ -31,7 +31,10 @@ vec3 vec3_field(const std::string& name, const json& object, const char* key) {
     const json& v = object.at(key);
     if (!v.is_array() || v.size() != 3 || !is_finite_number(v[0]) || !is_finite_number(v[1]) || !is_finite_number(v[2]))
         throw ParamError(name + "." + key, "must be an array of 3 finite numbers");
-    return {v[0].get<float>(), v[1].get<float>(), v[2].get<float>()};
+    const vec3 out(v[0].get<float>(), v[1].get<float>(), v[2].get<float>());
+    if (!in_coordinate_range(out))  // rays from beyond it crash Embree (scene/scene.h)
+        throw ParamError(name + "." + key, "must have coordinates within +-1e15");
+    return out;
 }
 
 json check_value(const ParamSpec& spec, const json& v) {

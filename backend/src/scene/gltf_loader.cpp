@@ -854,9 +854,10 @@ private:
         const uint32_t first = uint32_t(mesh.positions.size());
         for (size_t v = 0; v < local.positions.size(); ++v) {
             const vec3 p(world * dvec4(dvec3(local.positions[v]), 1.0));
-            if (!is_finite(p))
+            if (!in_coordinate_range(p))
                 ctx_.fail("node " + std::to_string(node_index) + " moves a vertex of mesh " + std::to_string(mesh_index) +
-                          " primitive " + std::to_string(prim_index) + " to infinity");
+                          " primitive " + std::to_string(prim_index) +
+                          (is_finite(p) ? " beyond 1e15 m of the origin" : " to infinity"));
             mesh.positions.push_back(p);
             vec3 n(0.0f);
             if (!local.normals.empty() && is_finite(local.normals[v])) n = vec3(normal_matrix * dvec3(local.normals[v]));
@@ -966,7 +967,9 @@ void add_light(Context& ctx, const tinygltf::Model& model, int light_index, cons
         ctx.fail(who + " intensity or color is negative or not finite");
     light.intensity = color * float(src.intensity);
     light.position = vec3(world * dvec4(0.0, 0.0, 0.0, 1.0));
-    if (!is_finite(light.position)) ctx.fail("node " + std::to_string(node_index) + " moves " + who + " to infinity");
+    if (!in_coordinate_range(light.position))
+        ctx.fail("node " + std::to_string(node_index) + " moves " + who +
+                 (is_finite(light.position) ? " beyond 1e15 m of the origin" : " to infinity"));
     if (light.type != PunctualLight::Type::point)
         light.direction = unit_axis(ctx, world, dvec3(0.0, 0.0, -1.0), "node " + std::to_string(node_index) + " (" + who + ")");
     if (light.type == PunctualLight::Type::spot) {
@@ -1005,9 +1008,14 @@ void add_camera(Context& ctx, const tinygltf::Model& model, int camera_index, co
     const std::string node_name = "node " + std::to_string(node_index) + " (" + who + ")";
     Camera c;
     c.eye = vec3(world * dvec4(0.0, 0.0, 0.0, 1.0));
-    if (!is_finite(c.eye)) ctx.fail(node_name + " is at infinity");
-    c.target = c.eye + unit_axis(ctx, world, dvec3(0.0, 0.0, -1.0), node_name);
+    if (!in_coordinate_range(c.eye))
+        ctx.fail(node_name + (is_finite(c.eye) ? " is beyond 1e15 m of the origin" : " is at infinity"));
+    // One metre ahead, or far enough ahead that target - eye survives float rounding at the eye.
+    const float ahead = std::max(1.0f, max_component(glm::abs(c.eye)) * 0x1p-8f);
+    c.target = c.eye + ahead * unit_axis(ctx, world, dvec3(0.0, 0.0, -1.0), node_name);
     c.up = unit_axis(ctx, world, dvec3(0.0, 1.0, 0.0), node_name);
+    if (!(glm::length(glm::cross(c.target - c.eye, c.up)) > 0.0f))  // a shear can turn y onto -z
+        ctx.fail(node_name + " has a degenerate transform (its up is parallel to its view direction)");
     c.yfov_deg = float(glm::degrees(yfov));
     scene.camera = c;
 }

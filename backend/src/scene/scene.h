@@ -13,6 +13,14 @@
 
 namespace ml {
 
+// The largest |coordinate| of a vertex, a light or the camera, in metres. Embree takes rays whose
+// origin lies within +-1.8e18 only (it asserts otherwise, killing the process); points made from
+// the scene's (ray offsets, a directional light's disc around the bounds) reach a little beyond.
+inline constexpr float kMaxCoordinate = 1e15f;
+inline bool in_coordinate_range(vec3 p) {
+    return is_finite(p) && std::max(std::abs(p.x), std::max(std::abs(p.y), std::abs(p.z))) <= kMaxCoordinate;
+}
+
 // An RGBA texture stored as linear float (sRGB-encoded images are decoded on load).
 struct Texture {
     enum class Wrap { repeat, clamp, mirror };
