@@ -13,9 +13,11 @@ rays). Two gathers: every VPL at every pixel (interleave 1), and the lesson's Si
 VPLs new every frame: the Instant Radiosity baseline with the same budget): the ratio of frame times,
 of VPL-update times, and of shadow maps per frame.
 
-The gather here is the CPU ray-traced one (visibility by Embree rays, not shadow maps), so it costs
-the same whether the VPLs are new or reused: the frame-time ratio shows that, and the shadow-map
-ratio is what a shadow-map gather (ir-gl's) would gain. Medians over the frames; wall times on a
+Two gathers: the GL one (gather=shadow_maps, paraboloid maps: a VPL keeps its map while it lives, so
+an incremental frame renders 8 maps and a regenerated one 256; this is the issue's comparison with
+regenerating all VPLs and shadow maps per frame) and the CPU ray-traced one (gather=rays, which costs
+the same whether the VPLs are new or reused). Regenerated GL frames are slow (256 maps of 124k
+triangles each), so they are timed over at most 3 frames. Medians over the frames; wall times on a
 shared machine only ever grow, so the best frame is reported too.
 
     .venv/bin/python tests/bench/iir_frames.py [--frames 20] [--quick] [--out out/bench/iir_frames.json]
@@ -54,6 +56,8 @@ def run(session: ml.Session, frames: int, **params: Any) -> dict[str, Any]:
             "vpl_update_ms": st["vpl_update"]["ms"],
             "gbuffer_ms": st["gbuffer"]["ms"],
             "gather_ms": gather["ms"],
+            "shadow_maps_ms": st["shadow_maps"].get("ms", 0.0),
+            "vpl_maps_rendered": st["shadow_maps"].get("vpl_maps_rendered", 0),
             "direct_ms": gather.get("direct_ms", 0.0),
             "indirect_ms": gather.get("indirect_ms", 0.0),
             "filter_ms": gather.get("filter_ms", 0.0),
@@ -68,7 +72,7 @@ def run(session: ml.Session, frames: int, **params: Any) -> dict[str, Any]:
         })
     keys = [k for k in rows[0] if k not in ("frame", "gather_status")]
     median = {k: statistics.median(r[k] for r in rows) for k in keys}
-    best = {k: min(r[k] for r in rows) for k in ("wall_ms", "vpl_update_ms", "gather_ms")}
+    best = {k: min(r[k] for r in rows) for k in ("wall_ms", "vpl_update_ms", "gather_ms", "shadow_maps_ms")}
     return {"params": params, "median": median, "best": best, "fps_median": 1e3 / median["wall_ms"], "frames": rows}
 
 
@@ -91,12 +95,15 @@ def main() -> int:
         "triangles": session.render("iir", width=4, height=4).stats["stages"]["bvh"].get("triangles"),
         "width": width, "height": height, "vpls": 256, "new_vpls": 8, "frames": frames,
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
-        "gather": "CPU ray-traced (cpu/vpl_gather through incremental/iir_gather)",
+        "gathers": {"shadow_maps": "GL deferred gather, paraboloid maps kept per VPL", "rays": "CPU ray-traced"},
         "configs": {},
     }
-    for name, extra in (("full", dict(interleave=1)), ("interleave4_geometry", dict(interleave=4, filter="geometry"))):
+    configs = (("gl_interleave4_geometry", dict(gather="shadow_maps", shadow_map="paraboloid", interleave=4,
+                                                filter="geometry"), 3),
+               ("rays_interleave4_geometry", dict(gather="rays", interleave=4, filter="geometry"), frames))
+    for name, extra, regen_frames in configs:
         inc = run(session, frames, **base, **extra)
-        regen = run(session, frames, **base, **extra, update="regenerate")
+        regen = run(session, min(frames, regen_frames), **base, **extra, update="regenerate")
         report["configs"][name] = {
             "incremental": inc,
             "regenerate": regen,
@@ -105,6 +112,7 @@ def main() -> int:
                 "vpl_update_ms": ratio(regen["median"]["vpl_update_ms"], inc["median"]["vpl_update_ms"]),
                 "shadow_maps_per_frame": ratio(regen["median"]["shadow_maps_rendered"],
                                                inc["median"]["shadow_maps_rendered"]),
+                "shadow_map_ms": ratio(regen["median"]["shadow_maps_ms"], inc["median"]["shadow_maps_ms"]),
                 "update_rays": ratio(regen["median"]["update_rays"], inc["median"]["update_rays"]),
             },
         }
@@ -118,7 +126,7 @@ def main() -> int:
             m, b = c[mode]["median"], c[mode]["best"]
             print(f"  {name:22s} {mode:12s} {m['wall_ms']:8.1f} ms/frame ({b['wall_ms']:7.1f})  "
                   f"{c[mode]['fps_median']:5.2f} fps | vpl_update {m['vpl_update_ms']:6.2f} ms, "
-                  f"gather {m['gather_ms']:8.1f} ms (direct {m['direct_ms']:.1f}, indirect {m['indirect_ms']:.1f}, "
+                  f"shadow maps {m['shadow_maps_ms']:8.1f} ms, gather {m['gather_ms']:8.1f} ms (direct {m['direct_ms']:.1f}, indirect {m['indirect_ms']:.1f}, "
                   f"filter {m['filter_ms']:.1f}) | created {m['created']:.0f}, "
                   f"shadow maps {m['shadow_maps_rendered']:.0f}, indirect rays {m['indirect_rays']:.0f}")
         r = c["ratio_regenerate_over_incremental"]
