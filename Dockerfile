@@ -1,10 +1,12 @@
-# manylights in a container: `docker compose up` serves on http://127.0.0.1:8000 of the host.
+# manylights in a container: `docker compose up` serves on http://127.0.0.1:8000 of the host; the same
+# image runs the Ray head and workers of `docker compose --profile ray up` (docker-compose.yml).
 FROM debian:bookworm
 
 ENV DEBIAN_FRONTEND=noninteractive \
     LANG=C.UTF-8 \
     ML_HOST=0.0.0.0 \
-    ML_PORT=8000
+    ML_PORT=8000 \
+    RAY_USAGE_STATS_ENABLED=0
 
 WORKDIR /app
 
@@ -12,6 +14,11 @@ WORKDIR /app
 COPY scripts/install-system-deps.sh scripts/install-system-deps.sh
 RUN bash scripts/install-system-deps.sh && rm -rf /var/lib/apt/lists/*
 
+# The Python packages (.venv, from requirements.txt) next, in theirs: a change of the sources keeps it.
+COPY Makefile requirements.txt ./
+RUN make venv && rm -rf /root/.cache/pip
+
+# Everything else: the C++ core and the Python module, the web UI, the scenes (`make build`).
 COPY . .
 RUN make build
 

@@ -4,6 +4,11 @@
                               --out OUT.exr|OUT.png [--stats STATS.json] [--buffers DIR]
     python -m manylights scenes
     python -m manylights methods
+    python -m manylights reference SCENE --spp N [--workers K] [--ray-address ADDR] [--width W --height H]
+                              [--set key=value ...] --out OUT.exr|OUT.png [--stats STATS.json]
+
+`reference` renders a `pt` image on Ray workers (manylights.distributed): local ones by default, a
+cluster's with --ray-address; the merged image equals one render of the same samples.
 """
 
 from __future__ import annotations
@@ -74,6 +79,26 @@ def render(args: argparse.Namespace) -> int:
     return 0
 
 
+def reference(args: argparse.Namespace) -> int:
+    from manylights.distributed import RayWorkers, SceneFiles  # Ray is imported only for this command
+
+    params: dict[str, Any] = dict(args.set or [])
+    for key in ("width", "height"):
+        if getattr(args, key) is not None:
+            params[key] = getattr(args, key)
+    scene = SceneFiles.read(args.scene)  # a missing file fails before any worker starts
+    with RayWorkers(args.workers, threads_per_worker=args.threads_per_worker, address=args.ray_address) as pool:
+        ref = pool.reference(scene, spp=args.spp, chunk_spp=args.chunk_spp, **params)
+    write_image(args.out, ref.image, args.exposure)
+    stats = ref.stats()
+    if args.stats:
+        args.stats.parent.mkdir(parents=True, exist_ok=True)
+        args.stats.write_text(json.dumps(stats, indent=1))
+    print(f"pt reference {stats['width']}x{stats['height']}, {ref.spp} spp in {len(ref.passes)} passes on "
+          f"{stats['workers']} workers in {ref.seconds:.3f} s -> {args.out} (nonfinite: {stats['nonfinite']})")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="manylights", description="many-light global illumination renderer")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -88,6 +113,20 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--stats", type=Path)
     r.add_argument("--buffers", type=Path)
     r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
+    ref = commands.add_parser("reference", help="a `pt` reference rendered on Ray workers and merged exactly")
+    ref.add_argument("scene", type=Path)
+    ref.add_argument("--spp", type=int, required=True, help="samples per pixel in all")
+    ref.add_argument("--workers", type=int, help="Ray workers (default: one per free CPU / threads per worker)")
+    ref.add_argument("--threads-per-worker", type=int, default=1, help="render threads (CPUs) of each worker")
+    ref.add_argument("--chunk-spp", type=int, help="samples per job (default: spp / 16, at least 1)")
+    ref.add_argument("--ray-address", help="a running Ray cluster (HOST:PORT or auto); default: a local one")
+    ref.add_argument("--width", type=int)
+    ref.add_argument("--height", type=int)
+    ref.add_argument("--set", type=parse_assignment, action="append", metavar="KEY=VALUE",
+                     help="a `pt` parameter (see `manylights methods`)")
+    ref.add_argument("--out", type=Path, required=True)
+    ref.add_argument("--stats", type=Path)
+    ref.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
     commands.add_parser("scenes", help="list the scenes")
     commands.add_parser("methods", help="print every method's schema as JSON")
     args = parser.parse_args(argv)
@@ -101,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.out is not None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
-        return render(args)
+        return reference(args) if args.command == "reference" else render(args)
     except (ml.ParameterError, ml.SceneError, ml.UnknownMethodError, ValueError, OSError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
         print(f"error: {message}", file=sys.stderr)

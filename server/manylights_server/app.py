@@ -16,6 +16,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .errors import ApiError, field_name
 from .logs import RequestIdMiddleware, configure_logging, log_event
+from .references import ReferenceJob, ReferenceRequest
 from .render import descriptor
 from .services import VERSION, Services
 from .settings import Settings
@@ -199,6 +200,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         columns or raw float columns one after another (X-Columns, X-Rows)."""
         return await services.renders.buffer(render_id, name, format, dtype, exposure)
 
+    reference_body = {"requestBody": {"required": True, "content": {
+        "application/json": {"schema": {"$ref": "#/components/schemas/ReferenceRequest"}}}}}
+
+    @app.post("/api/references", status_code=202, tags=["web"], openapi_extra=reference_body,
+              response_class=JSONResponse,
+              responses={202: {"model": ReferenceJob, "description": "the reference started rendering on the cluster"},
+                         200: {"model": ReferenceJob, "description": "the reference exists, or is being made"},
+                         400: render_responses[400], 413: render_responses[413], 404: ERRORS[404], 422: ERRORS[422],
+                         503: {"model": ErrorBody, "description": "no Ray cluster (MANYLIGHTS_SERVER_RAY_ADDRESS), "
+                                                                  "or another reference is rendering (Retry-After)"}})
+    async def make_reference(request: Request) -> JSONResponse:
+        """Renders a converged `pt` reference on the Ray cluster (body: ReferenceRequest); once done,
+        GET /api/references lists it. Follow it at GET /api/references/jobs/{id}."""
+        body = await read_json(request, settings.max_body_bytes)
+        status, job = services.references.submit(body)
+        return JSONResponse(job.model_dump(), status_code=status)
+
+    @app.get("/api/references/jobs/{job_id}", tags=["web"], responses={404: ERRORS[404]})
+    async def reference_job(job_id: str) -> ReferenceJob:
+        return services.references.get(job_id)
+
     @app.get("/api/lessons", tags=["lessons"])
     async def lessons() -> list[dict[str, Any]]:
         return services.lessons.list()
@@ -220,6 +242,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             schema = get_openapi(title=app.title, version=app.version, description=app.description,
                                  routes=app.routes, tags=None)
             schema.setdefault("components", {}).setdefault("schemas", {}).update(services.methods.json_schemas())
+            schema["components"]["schemas"]["ReferenceRequest"] = ReferenceRequest.model_json_schema()
             # validation_error above answers every 422 as ErrorBody, not as FastAPI's HTTPValidationError
             for operation in (op for path in schema.get("paths", {}).values() for op in path.values()):
                 invalid = operation.get("responses", {}).get("422", {})

@@ -14,6 +14,7 @@ from .errors import ApiError
 from .lessons import LessonLibrary
 from .logs import log_event
 from .pool import RenderPool
+from .references import ReferenceService
 from .render import RenderService
 from .results import ResultStore
 from .scenes import SceneCatalog
@@ -21,6 +22,7 @@ from .schemas import MethodCatalog, limits
 from .settings import Settings
 from .stream import StreamHub
 from .uploads import UploadService
+from .webfiles import REFERENCES_URL
 
 log = logging.getLogger("manylights_server")
 
@@ -36,6 +38,7 @@ class Services:
     results: ResultStore
     renders: RenderService
     uploads: UploadService
+    references: ReferenceService
     lessons: LessonLibrary
     hub: StreamHub
     executor: ThreadPoolExecutor
@@ -68,6 +71,7 @@ class Services:
             uploads=UploadService(scenes, max_bytes=settings.max_upload_bytes, max_uploads=settings.max_uploads,
                                   timeout_s=settings.upload_parse_timeout_s,
                                   memory_bytes=settings.upload_parse_memory_bytes),
+            references=ReferenceService(settings, scenes, REFERENCES_URL),
             lessons=LessonLibrary(settings.lessons_dir.resolve()),
             hub=StreamHub(settings.max_ws_clients),
             executor=executor,
@@ -85,12 +89,14 @@ class Services:
             "pool": self.pool.status(),
             "streams": {"open": self.hub.open, "limit": self.hub.limit},
             "results": self.results.status(),
+            "references": {"enabled": self.references.enabled},
             "limits": {**limits(s), "max_jobs": s.max_jobs, "max_queue": s.max_queue,
                        "max_queue_per_client": s.max_queue_per_client, "max_upload_bytes": s.max_upload_bytes,
                        "max_ws_message_bytes": s.max_ws_message_bytes, "max_body_bytes": s.max_body_bytes},
         }
 
     def close(self) -> None:
+        self.references.close()
         self.pool.close()
         self.executor.shutdown(wait=False, cancel_futures=True)
         if self.temp_uploads is not None:

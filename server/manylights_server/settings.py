@@ -59,6 +59,13 @@ class Settings(BaseSettings):
     upload_parse_timeout_s: float = Field(default=30.0, gt=0)
     upload_parse_memory_bytes: int = Field(default=4 << 30, ge=256 << 20, description="parser address space")
 
+    # converged `pt` references rendered on a Ray cluster (POST /api/references, references.py)
+    ray_address: str | None = Field(default=None, description="the cluster: HOST:PORT of its head, auto, or local "
+                                    "(one started by the server); unset or empty: no references are made")
+    ray_workers: int | None = Field(default=None, ge=1, description="workers of a reference; None: one per free CPU")
+    ray_threads_per_worker: int = Field(default=1, ge=1, le=256, description="render threads of each worker")
+    max_reference_spp: int = Field(default=65536, ge=1, description="largest `spp` of a reference")
+
     # logs: one JSON object per line
     log_level: str = "info"
     log_json: bool = True

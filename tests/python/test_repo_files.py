@@ -8,6 +8,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -51,6 +52,13 @@ def test_dockerfile() -> None:
     assert re.search(r"^RUN make build\b", text, re.MULTILINE)
     assert re.search(r"^EXPOSE 8000\b", text, re.MULTILINE)
     assert re.search(r'^CMD \["make", "run"\]', text, re.MULTILINE)
+    # the .venv (requirements.txt, Ray among them) in a layer of its own, before the sources
+    assert text.index("COPY Makefile requirements.txt") < text.index("RUN make venv") < text.index("COPY . .")
+    assert "ray>=" in (ROOT / "requirements.txt").read_text(encoding="utf-8")
+    # and no local build product in the build context: the image makes its own
+    ignored = (ROOT / ".dockerignore").read_text(encoding="utf-8").splitlines()
+    for entry in (".venv", "build", "out", "**/node_modules", "web/dist"):
+        assert entry in ignored, f".dockerignore lacks {entry}"
 
 
 def test_docker_compose_config_is_valid() -> None:
@@ -67,6 +75,20 @@ def test_docker_compose_config_is_valid() -> None:
         cwd=ROOT, capture_output=True, text=True, timeout=60, check=True,
     ).stdout
     assert "127.0.0.1:8000:8000" in config, "the service publishes port 8000 on the host's loopback only"
+    # the `ray` profile: a Ray head and workers of the same image, which the server may use
+    services = yaml.safe_load(config)["services"]
+    assert set(services) == {"manylights", "ray-head", "ray-worker"}
+    assert "profiles" not in services["manylights"], "the server runs without a profile"
+    assert "MANYLIGHTS_SERVER_RAY_ADDRESS" in services["manylights"]["environment"]
+    for name in ("ray-head", "ray-worker"):
+        node = services[name]
+        assert node["profiles"] == ["ray"] and node["image"] == services["manylights"]["image"], name
+        assert node["command"][:2] == [".venv/bin/ray", "start"] and "--block" in node["command"], name
+        assert "ports" not in node, f"{name}: Ray's ports stay on the compose network"
+    assert "--head" in services["ray-head"]["command"] and "--port=6379" in services["ray-head"]["command"]
+    assert "--address=ray-head:6379" in services["ray-worker"]["command"]
+    assert services["ray-worker"]["depends_on"]["ray-head"]["condition"] == "service_healthy"
+    assert "healthcheck" in services["ray-head"]
 
 
 def test_gitignore_keeps_build_products_out() -> None:

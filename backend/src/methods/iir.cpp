@@ -71,7 +71,6 @@ public:
         settings_.replace_ratio = p.number("replace_ratio");
         settings_.update = parse_iir_update(p.choice("update"));
         settings_.seed = static_cast<uint64_t>(p.integer("seed"));
-        state_ = advance_to(static_cast<uint32_t>(p.integer("frame")));
 
         gl_gather_ = p.choice("gather") == "shadow_maps";
         if (gl_gather_) {
@@ -112,6 +111,9 @@ public:
         if (done_) return std::nullopt;
         done_ = true;
         const Params& p = job_.params;
+        // Advanced here, not when the render starts: replaying many frames can take a while, and only
+        // a started render can be cancelled.
+        state_ = advance_to(static_cast<uint32_t>(p.integer("frame")));
         FrameVpls f = frame_vpls();
         if (gl_gather_) return gl_frame(f);
         IirGatherSettings gs;

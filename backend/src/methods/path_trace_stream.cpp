@@ -11,8 +11,8 @@ struct TraceResult {
     std::vector<PathTrace> traces;
 };
 
-const std::vector<std::string> kTraceReads = {"width", "height", "camera", "spp", "max_depth", "rr_depth",
-                                              "seed", "path_pixel", "path_count"};
+const std::vector<std::string> kTraceReads = {"width", "height", "camera", "spp", "first_sample", "max_depth",
+                                              "rr_depth", "seed", "path_pixel", "path_count"};
 
 class PathTraceStream final : public FrameStream {
 public:
@@ -44,6 +44,7 @@ public:
         }
         const auto spp = static_cast<uint32_t>(job_.params.integer("spp"));
         const double budget = job_.params.number("time_budget_s");
+        const auto first_sample = static_cast<uint32_t>(job_.params.integer("first_sample"));
         const PinholeCamera camera(job_.camera, job_.width(), job_.height());
         // Pass sizes 1, 1, 2, 4, ...: early frames come fast, late ones amortise the frame cost.
         // A single pass when neither progressive frames nor a time budget ask for more.
@@ -51,9 +52,9 @@ public:
             uint32_t count = (job_.progressive || budget > 0.0) ? std::max<uint32_t>(1, acc_->samples) : spp;
             count = std::min(count, spp - acc_->samples);
             const auto start = std::chrono::steady_clock::now();
-            tracer_->render_pass(camera, job_.params.integer("seed"), acc_->samples, count, job_.params.int32("threads"),
-                                 *acc_, job_.params.pixel("path_pixel"), job_.params.int32("path_count"), &traces_,
-                                 job_.cancel.get());
+            tracer_->render_pass(camera, job_.params.integer("seed"), first_sample + acc_->samples, count,
+                                 job_.params.int32("threads"), *acc_, job_.params.pixel("path_pixel"),
+                                 job_.params.int32("path_count"), &traces_, job_.cancel.get());
             const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
             job_.stages.record(stage_name_, "ran", ms, {{"samples", uint64_t(count) * acc_->width * acc_->height}});
             const bool finished = acc_->samples >= spp || (budget > 0.0 && job_.elapsed_s() >= budget);
@@ -86,6 +87,7 @@ private:
         frame.buffers["depth"] = std::make_shared<Buffer>(Buffer::image(acc.width, acc.height, 1, acc.mean(acc.depth)));
         if (!traces.empty()) frame.buffers["paths"] = std::make_shared<Buffer>(paths_buffer(traces));
         frame.stats["spp"] = acc.samples;
+        frame.stats["first_sample"] = job_.params.integer("first_sample");
         frame.stats["rays"] = acc.rays;
         return frame;
     }
@@ -124,6 +126,10 @@ private:
 Schema path_trace_schema(long long default_spp, long long default_max_depth) {
     Schema s = common_schema(default_max_depth);
     s.integer("spp", default_spp, 1, 1 << 20, "samples per pixel")
+        // Samples are indexed (PathTracer::render_pass): disjoint ranges rendered apart (on several
+        // machines, manylights.distributed) merge, weighted by their spp, into the one render of all.
+        .integer("first_sample", 0, 0, 1LL << 31,
+                 "index of the first sample: renders samples [first_sample, first_sample + spp)")
         .number("time_budget_s", 0.0, 0.0, 3600.0, "stop after this many seconds (0 = render every sample)")
         .integer("rr_depth", 5, 1, 100000, "Russian roulette from this path length on")
         .pixel("path_pixel", "[x, y]: record sampled paths through this pixel (the `paths` buffer)")
