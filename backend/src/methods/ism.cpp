@@ -103,7 +103,7 @@ public:
         const gl::VplCasters casters = gl::vpl_casters(*vpls, *job.scene, gl::Projection::paraboloid);
         const bool imperfect = p.boolean("imperfect");
         // Points per VPL, and at most kMaxSplats in all: beyond that a frame would splat for minutes.
-        constexpr int64_t kMaxSplats = int64_t(1) << 25;
+        constexpr int64_t kMaxSplats = int64_t(1) << 24;
         const int points_per_vpl = int(std::min<int64_t>(
             p.integer("ism_points"), std::max<int64_t>(1, kMaxSplats / std::max<int64_t>(1, vpls->vpls.size()))));
         Staged<gl::IsmPoints> points;
@@ -112,7 +112,7 @@ public:
                                                    [&](StageLog& log) {
                 // one pool; each VPL takes its own stretch of it (all different while the pool holds them)
                 const size_t pool = std::min<size_t>(size_t(points_per_vpl) * std::max<size_t>(casters.casters.size(), 1),
-                                                     size_t(1) << 22);
+                                                     size_t(1) << 20);
                 gl::IsmPoints pts = gl::make_ism_points(*job.scene, pool, uint64_t(p.integer("seed")));
                 log.counts["points"] = pts.count();
                 log.bytes = pts.bytes();
@@ -232,8 +232,8 @@ Schema ism_schema() {
         .integer("rsm_res", 256, 8, 4096, "vpl_source=rsm: the RSM's resolution")
         .boolean("imperfect", true, "imperfect shadow maps from points; false: classic paraboloid maps of the same VPLs")
         .integer("shadow_map_res", 32, 2, 1024, "texels across one VPL's depth map (a power of two for pull-push)")
-        .integer("ism_points", 8192, 0, 1 << 20,
-                 "points splatted per VPL (the paper: about 8k), at most 2^25 in all (stats: points_per_vpl)")
+        .integer("ism_points", 8192, 0, 65536,
+                 "points splatted per VPL (the paper: about 8k), at most 2^24 in all (stats: points_per_vpl)")
         .boolean("pull_push", true, "fill the holes between the points by pull-push, per tile")
         .integer("ism_vpl", 0, 0, 1 << 22, "the VPL whose points buffer ism_points shows")
         .number("shadow_bias", 0.05, 0.0, 1.0,
