@@ -199,7 +199,9 @@ def fuzz(binary: Path, corpus: Path, seeds: Path, seconds: int, crashes: Path) -
     crashes.mkdir(parents=True, exist_ok=True)
     before = set(crashes.iterdir())
     cmd = [str(binary), f"-max_total_time={seconds}", f"-max_len={MAX_LEN}", f"-dict={DICTIONARY}",
-           "-timeout=10", "-rss_limit_mb=2048", "-print_final_stats=1", f"-artifact_prefix={crashes}/",
+           # the resident size counts ASan's shadow and quarantine (over 3 GB at start on some machines):
+           # the limit that catches a runaway input is the one on a single allocation
+           "-timeout=10", "-rss_limit_mb=8192", "-malloc_limit_mb=2048", "-print_final_stats=1", f"-artifact_prefix={crashes}/",
            str(corpus), str(seeds), str(REGRESSIONS)]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=libfuzzer_env(), cwd=binary.parent, check=False)
     log = proc.stdout + proc.stderr
