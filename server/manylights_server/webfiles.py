@@ -1,6 +1,6 @@
 """What the web UI reads besides the render API: the scene files (its 3D view loads the glTF), the
-cached `pt` references (tests/bench/make_reference.py) and the benchmark reports
-(tests/bench/error_vs_time.py). The files are served read-only under /files/; the two listings say
+cached `pt` references (tests/bench/make_reference.py) and the benchmark reports (tests/bench/report.py,
+tests/bench/error_vs_time.py). The files are served read-only under /files/; the two listings say
 which exist, so that the UI never has to probe for a file that may be missing."""
 
 from __future__ import annotations
@@ -35,18 +35,22 @@ def references(folder: Path) -> list[dict[str, Any]]:
 
 
 def benchmarks(folder: Path) -> list[dict[str, Any]]:
-    """Every error-versus-time report: scene, size and the URL of its curves.csv."""
+    """Every error-versus-time report: scene, size and the URL of its curves.csv. The full benchmark
+    report's (tests/bench/report.py, under report/: every method) come before error_vs_time.py's, so
+    that the UI, which takes the first of a scene at its size, draws the report's curves."""
     out = []
-    reports = folder / "error_vs_time"
-    if reports.is_dir():
-        for curves in sorted(reports.glob("*/curves.csv")):
+    for kind in ("report", "error_vs_time"):
+        reports = folder / kind
+        if not reports.is_dir():
+            continue
+        for curves in sorted(reports.rglob("curves.csv")):
             try:
                 summary = json.loads((curves.parent / "summary.json").read_text())
             except (OSError, ValueError):
                 summary = {}
             scene, _, size = curves.parent.name.rpartition("-")
             out.append({"scene": summary.get("scene", scene), "size": summary.get("size", size),
-                        "url": f"{BENCH_URL}/error_vs_time/{curves.parent.name}/curves.csv"})
+                        "url": f"{BENCH_URL}/{curves.relative_to(folder).as_posix()}"})
     return out
 
 

@@ -23,14 +23,12 @@ Targets (cornell-box at 256 x 256):
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
 import platform
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +37,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import make_reference  # noqa: E402
+from _benchlib import Curve, equal_time_table, parse_config, run_curve, write_curves_csv  # noqa: E402
 
 PT_TARGET_S = 10.0   # target 1: the relMSE pt has after this many seconds ...
 SPEEDUP = 4.0        # ... reached by ir in 1/SPEEDUP of the time
@@ -58,84 +57,6 @@ DEFAULT_CONFIGS: list[tuple[str, str, dict[str, Any], float]] = [
 ]
 
 
-@dataclass
-class Curve:
-    label: str
-    method: str
-    params: dict[str, Any]
-    budget_s: float
-    points: list[dict[str, float]] = field(default_factory=list)  # time_s, relmse, rmse, flip, energy_ratio, ...
-
-    def at(self, metric: str, t: float) -> float:
-        """The metric at time t, interpolated log-log between the frames around it (nan outside)."""
-        ts = [p["time_s"] for p in self.points]
-        if not ts or t < ts[0] or t > ts[-1]:
-            return float("nan")
-        for a, b in zip(self.points, self.points[1:]):
-            if a["time_s"] <= t <= b["time_s"]:
-                return loglog(a["time_s"], a[metric], b["time_s"], b[metric], t)
-        return self.points[-1][metric]
-
-    def time_to(self, metric: str, value: float) -> float:
-        """The first time the metric falls to `value` (log-log between frames; nan if never)."""
-        prev = None
-        for p in self.points:
-            if p[metric] <= value:
-                if prev is None:
-                    return p["time_s"]
-                # interpolate time at which the segment prev -> p crosses value, in log-log
-                la, lb = math.log(prev[metric]), math.log(p[metric])
-                if la == lb:
-                    return p["time_s"]
-                f = (math.log(value) - la) / (lb - la)
-                return math.exp(math.log(prev["time_s"]) + f * (math.log(p["time_s"]) - math.log(prev["time_s"])))
-            prev = p
-        return float("nan")
-
-
-def loglog(t0: float, v0: float, t1: float, v1: float, t: float) -> float:
-    if t1 == t0 or v0 <= 0 or v1 <= 0:
-        return v1
-    f = (math.log(t) - math.log(t0)) / (math.log(t1) - math.log(t0))
-    return math.exp(math.log(v0) + f * (math.log(v1) - math.log(v0)))
-
-
-def parse_config(text: str, budget: float) -> tuple[str, str, dict[str, Any], float]:
-    """'method:key=value,key=value[@budget]' -> (label, method, params, budget)."""
-    if "@" in text:
-        text, b = text.rsplit("@", 1)
-        budget = float(b)
-    method, _, rest = text.partition(":")
-    params: dict[str, Any] = {}
-    for item in filter(None, rest.split(",")):
-        key, _, value = item.partition("=")
-        try:
-            params[key] = json.loads(value)  # numbers, true / false
-        except json.JSONDecodeError:
-            params[key] = value  # a choice: clamp_mode=geometry
-    return text, method, params, budget
-
-
-def run_curve(scene: Path, size: int, label: str, method: str, params: dict[str, Any], budget: float,
-              reference: np.ndarray) -> Curve:
-    import manylights as ml
-    from manylights import metrics
-
-    curve = Curve(label, method, dict(params), budget)
-    session = ml.Session(str(scene))  # cold caches: the curve includes every stage
-    frames = []
-    for frame in session.progressive(method, width=size, height=size, time_budget_s=budget, **params):
-        frames.append((float(frame.stats["time_s"]), np.array(frame.image, copy=True), frame.stats))
-    # Metrics after the run, so that their cost never counts as render time.
-    for t, image, stats in frames:
-        point = {"time_s": t, **metrics.all_metrics(image, reference), "nonfinite": float(stats["nonfinite"])}
-        for key in ("spp", "light_paths_used", "vpls_used", "bias_samples"):
-            if key in stats:
-                point[key] = float(stats[key])
-        curve.points.append(point)
-    return curve
-
-
 def measure_ceiling(scene: Path, size: int) -> dict[str, Any]:
     """Target 2: the gather against bare occlusion loops over its own rays, in one process."""
     import manylights as ml
@@ -148,17 +69,6 @@ def measure_ceiling(scene: Path, size: int) -> dict[str, Any]:
     out["gather_stage_rays_per_s"] = gather["rays"] / (gather["ms"] * 1e-3) if gather["ms"] > 0 else 0.0
     out["gather_stage_pairs"] = gather["pairs"]
     return out
-
-
-def equal_time_table(curves: list[Curve], times: list[float]) -> list[dict[str, Any]]:
-    rows = []
-    for c in curves:
-        row: dict[str, Any] = {"label": c.label}
-        for t in times:
-            row[f"relmse@{t:g}s"] = c.at("relmse", t)
-            row[f"flip@{t:g}s"] = c.at("flip", t)
-        rows.append(row)
-    return rows
 
 
 def plot(curves: list[Curve], summary: dict[str, Any], path: Path) -> None:
@@ -250,13 +160,7 @@ def main() -> None:
         "bench_seconds": time.perf_counter() - started,
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-    with open(out_dir / "curves.csv", "w", newline="") as f:
-        keys = sorted({k for c in curves for p in c.points for k in p})
-        writer = csv.DictWriter(f, fieldnames=["label", "method", *keys])
-        writer.writeheader()
-        for c in curves:
-            for p in c.points:
-                writer.writerow({"label": c.label, "method": c.method, **p})
+    write_curves_csv(curves, out_dir / "curves.csv")
     plot(curves, summary, out_dir / "error_vs_time.png")
 
     print(f"\n{args.scene} {size}x{size}, reference pt {ref_spp} spp; results in {out_dir}")

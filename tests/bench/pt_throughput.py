@@ -29,6 +29,7 @@ import argparse
 import atexit
 import glob
 import json
+import math
 import os
 import platform
 import shutil
@@ -133,6 +134,25 @@ def mitsuba_scene(mi: Any, d: dict[str, Any], width: int, height: int, max_depth
         elif light["type"] == "directional":
             scene[f"light_{i}"] = {"type": "directional", "direction": [float(x) for x in light["direction"]],
                                    "irradiance": rgb}
+        elif light["type"] == "spot" and light.get("falloff") == "cosine":
+            # Laine et al.'s 180-degree spot, I(theta) = I max(0, cos theta): not one of Mitsuba's
+            # emitters (its `spot` falls off linearly in the angle), so a small Python plugin.
+            register_cosine_spot(mi)
+            scene[f"light_{i}"] = {"type": COSINE_SPOT, "position": [float(x) for x in light["position"]],
+                                   "axis": [float(x) for x in light["direction"]],
+                                   "intensity": [float(c) for c in light["intensity"]]}
+        elif light["type"] == "spot":
+            # glTF's cone spot: smooth in cos between the cones; Mitsuba's `spot`: linear in the angle
+            notes.append(f"light {light.get('name', i)!r}: glTF cone spot as Mitsuba's `spot` (linear falloff in "
+                         "the angle between the cones, not glTF's)")
+            scene[f"light_{i}"] = {
+                "type": "spot", "intensity": rgb,
+                "cutoff_angle": math.degrees(float(light["outer_cone"])),
+                "beam_width": math.degrees(float(light.get("inner_cone", 0.0))),
+                "to_world": mi.ScalarTransform4f().look_at(
+                    origin=[float(x) for x in light["position"]],
+                    target=[float(p + d) for p, d in zip(light["position"], light["direction"])],
+                    up=[0.0, 0.0, 1.0] if abs(float(light["direction"][1])) > 0.9 else [0.0, 1.0, 0.0])}
         else:
             notes.append(f"light {light.get('name', i)!r} ({light['type']}, falloff {light.get('falloff')}) has no "
                          "Mitsuba counterpart here: left out")
@@ -153,6 +173,70 @@ def mitsuba_scene(mi: Any, d: dict[str, Any], width: int, height: int, max_depth
     }
     scene["integrator"] = {"type": "path", "max_depth": max_depth}
     return mi.load_dict(scene), notes
+
+
+COSINE_SPOT = "ml_cosine_spot"
+_registered: set[int] = set()
+
+
+def register_cosine_spot(mi: Any) -> None:
+    """Registers the emitter `ml_cosine_spot` (position, axis, intensity): a point light of radiant
+    intensity I max(0, cos theta) about its axis, sampled like Mitsuba's own point light."""
+    if id(mi) in _registered:
+        return
+    import drjit as dr
+
+    class CosineSpot(mi.Emitter):
+        def __init__(self, props: Any) -> None:
+            mi.Emitter.__init__(self, props)
+            self.position = mi.ScalarPoint3f(props["position"])
+            self.axis = dr.normalize(mi.ScalarVector3f(props["axis"]))
+            self.intensity = mi.ScalarColor3f(props["intensity"])
+            self.m_flags = mi.EmitterFlags.DeltaPosition
+
+        def _radiance(self, d: Any, dist2: Any) -> Any:
+            cos_theta = dr.maximum(0.0, -dr.dot(d, mi.Vector3f(self.axis)))
+            return mi.Spectrum(mi.Color3f(self.intensity)) * cos_theta / dist2
+
+        def sample_direction(self, it: Any, sample: Any, active: Any = True) -> Any:
+            ds = dr.zeros(mi.DirectionSample3f)
+            ds.p = mi.Point3f(self.position)
+            ds.time = it.time
+            ds.pdf = mi.Float(1.0)
+            ds.delta = mi.Bool(True)
+            ds.emitter = mi.EmitterPtr(self)
+            d = ds.p - it.p
+            dist2 = dr.squared_norm(d)
+            ds.dist = dr.sqrt(dist2)
+            ds.d = d / ds.dist
+            return ds, dr.select(active, self._radiance(ds.d, dist2), 0.0)
+
+        def pdf_direction(self, it: Any, ds: Any, active: Any = True) -> Any:
+            return mi.Float(0.0)
+
+        def eval_direction(self, it: Any, ds: Any, active: Any = True) -> Any:
+            return dr.select(active, self._radiance(ds.d, dr.square(ds.dist)), 0.0)
+
+        def eval(self, si: Any, active: Any = True) -> Any:
+            return mi.Spectrum(0.0)
+
+        def sample_wavelengths(self, si: Any, sample: Any, active: Any = True) -> Any:
+            return mi.Wavelength(0.0), mi.Spectrum(1.0)
+
+        def bbox(self) -> Any:
+            return mi.ScalarBoundingBox3f(self.position)
+
+        def traverse(self, callback: Any) -> None:
+            pass
+
+        def parameters_changed(self, keys: Any) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return f"CosineSpot[position={self.position}, axis={self.axis}, intensity={self.intensity}]"
+
+    mi.register_emitter(COSINE_SPOT, lambda props: CosineSpot(props))
+    _registered.add(id(mi))
 
 
 def mitsuba_bsdf(mat: dict[str, Any], notes: list[str]) -> dict[str, Any]:
