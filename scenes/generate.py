@@ -528,9 +528,10 @@ def cornell_glossy() -> Scene:
     return _cornell("glossy")
 
 
-def cornell_spot() -> Scene:
-    """The Cornell box lit only by a 180-degree cosine-falloff spot under the ceiling centre."""
-    return _cornell("spot")
+def cornell_spot(subdivisions: int = 1) -> Scene:
+    """The Cornell box lit only by a 180-degree cosine-falloff spot under the ceiling centre (walls and
+    blocks subdivided as in cornell_box)."""
+    return _cornell("spot", subdivisions)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -393,7 +393,7 @@ def test_stages_rerun_only_what_a_parameter_changes(spot: ml.Session) -> None:
 
 def test_only_new_vpls_render_shadow_maps() -> None:
     """gather=shadow_maps: a VPL keeps its map while it lives; each frame renders maps for its new VPLs
-    (and the moving spot's own cube map), reuses the rest, and a still frame renders nothing."""
+    (and the moving spot's own hemisphere map), reuses the rest, and a still frame renders nothing."""
     spot = ml.Session(str(SCENES / "cornell-spot.gltf"))  # a fresh cache: no map from other tests' frames
     params = {"width": 32, "height": 32, "vpls": 64, "new_vpls": 8, "path_period": 60}
     frame0 = spot.render("iir", frame=0, **params)

@@ -54,13 +54,28 @@ def test_ir_gl_matches_ir_with_the_same_vpls(cornell: ml.Session) -> None:
     assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
 
 
-def test_spot_light_direct_light_through_its_cube_map() -> None:
-    session = ml.Session(str(SCENES / "cornell-spot.gltf"))
-    ray = session.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1})
-    gl = session.render("ir-gl", **{**SIZE, **SAME_VPLS})
-    assert gl.stats["stages"]["shadow_maps"]["maps"] == ray.stats["vpl_count"] - ray.stats["light_paths"] + 1
-    assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
-    assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03
+@pytest.fixture(scope="module")
+def tessellated_spot(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
+    out = tmp_path_factory.mktemp("tessellated-spot")
+    generator.cornell_spot(subdivisions=24).write(out)
+    return ml.Session(str(out / "cornell-spot.gltf"))
+
+
+@pytest.mark.parametrize("projection, renders_per_map", [("hemicube", 5), ("paraboloid", 1)])
+def test_spot_light_direct_light_through_its_hemisphere_map(projection: str, renders_per_map: int,
+                                                            tessellated_spot: ml.Session) -> None:
+    """The spot's own VPL looks up the VPLs' hemisphere map about the spot's axis, not a cube: five
+    renders with the hemicube, one with the paraboloid (the cosine spot's lobe is the hemisphere).
+    Small triangles, where the paraboloid is accurate too; the hemicube is exact on any."""
+    sessions = [tessellated_spot] + ([ml.Session(str(SCENES / "cornell-spot.gltf"))] if projection == "hemicube" else [])
+    for session in sessions:
+        ray = session.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1})
+        gl = session.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": projection})
+        stage = gl.stats["stages"]["shadow_maps"]
+        maps = ray.stats["vpl_count"] - ray.stats["light_paths"] + 1  # the light paths' first VPLs merged into one
+        assert stage["maps"] == maps and stage["renders"] == renders_per_map * maps, stage
+        assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
+        assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03
 
 
 def test_paraboloid_and_hemicube_agree_on_small_triangles(tessellated: ml.Session) -> None:

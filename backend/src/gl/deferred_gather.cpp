@@ -41,7 +41,18 @@ VplCasters vpl_casters(const VplSet& set, const Scene& scene, Projection hemisph
             auto [it, fresh] = light_map.try_emplace(v.light, int(out.casters.size()));
             if (fresh) {
                 ShadowCaster c;
-                if (v.emitter == VplEmitter::punctual_light) {
+                const PunctualLight* spot = v.emitter == VplEmitter::punctual_light && v.extra != Vpl::kNone &&
+                                                    set.punctual[v.extra].light.type == PunctualLight::Type::spot
+                                                ? &set.punctual[v.extra].light
+                                                : nullptr;
+                if (spot) {
+                    // A spot lights no more than the hemisphere about its axis (glTF's outer cone is
+                    // at most pi/2; the cosine spot's lobe is that hemisphere): the VPLs' hemisphere
+                    // map covers it, in one render (paraboloid) or five (hemicube) instead of a cube's six.
+                    c.origin = v.position;
+                    c.frame = Basis::from_normal(spot->direction);
+                    c.projection = hemisphere;
+                } else if (v.emitter == VplEmitter::punctual_light) {
                     c.origin = v.position;
                     c.frame = Basis::from_normal(vec3(0.0f, 0.0f, 1.0f));
                     c.projection = Projection::cube;

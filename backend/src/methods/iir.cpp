@@ -10,7 +10,7 @@
 // update, and random access to frame k replays from the nearest cached state. The gather goes
 // through one seam (incremental/frame_vpls.h: the frame's VPLs with stable ids, new ones marked),
 // served by the GL device (gather = shadow_maps: every VPL keeps its shadow map while it lives, so a
-// frame renders maps for its new VPLs only, plus the moving spot's own cube map; then the deferred
+// frame renders maps for its new VPLs only, plus the moving spot's own (hemisphere) map; then the deferred
 // gather, interleaving and filter of ir-gl) or by the CPU ray-traced gather (gather = rays). Its
 // cache key is the VPL set's content, so a frame whose light did not move gathers nothing new either.
 #include <bit>
@@ -138,8 +138,8 @@ public:
     }
 
 private:
-    // The GL path: the frame's VPLs and the spot (a light VPL: its cube map is the direct light's
-    // shadow map), each VPL's map from the cache while the VPL lives, the new ones rendered.
+    // The GL path: the frame's VPLs and the spot (a light VPL: its hemisphere map about its axis is
+    // the direct light's shadow map), each VPL's map from the cache while the VPL lives, the new ones rendered.
     Frame gl_frame(const FrameVpls& f) {
         RenderJob& job = job_;
         const Params& p = job.params;

@@ -68,7 +68,7 @@ public:
         const gl::Device& device = gl_device();
         const bool from_rsm = p.choice("vpl_source") == "rsm";
         if (p.boolean("light_vpls") && job.scene->features.punctual_lights)
-            throw ParamError("light_vpls", "a punctual light's own VPL needs a cube map, not a paraboloid ISM: ism takes "
+            throw ParamError("light_vpls", "a punctual light's own VPL needs a full shadow map, not a paraboloid ISM: ism takes "
                                            "the direct light from its ray-traced direct stage (light_vpls=false)");
 
         const Staged<Bvh> bvh = bvh_stage(job);

@@ -10,7 +10,7 @@ const gl::Device& gl_device() { return gl::Device::get(); }
 Schema& add_shadow_map_params(Schema& s) {
     return s
         .choice("shadow_map", "hemicube", {"hemicube", "paraboloid"},
-                "a VPL's hemisphere: a hemicube (five perspective renders, exact) or a paraboloid (Brabec et al. "
+                "a VPL's or spot's hemisphere: a hemicube (five perspective renders, exact) or a paraboloid (Brabec et al. "
                 "2002: one render, distorted where triangles are large)")
         .integer("shadow_map_res", 128, 8, 2048, "texels across one shadow-map tile (even)")
         .number("shadow_bias", 0.005, 0.0, 1.0,
