@@ -53,7 +53,7 @@ ordered_json counts_json(const IirCounts& c) {
             {"creation_rays", c.creation_rays}};
 }
 
-class IirStream final : public FrameStream {
+class IirStream final : public SingleFrameStream {
 public:
     explicit IirStream(RenderJob& job) : job_(job) {
         const Params& p = job.params;
@@ -107,9 +107,7 @@ public:
                                            "renders maps for the new VPLs only (shadow_maps_rendered)");
     }
 
-    std::optional<Frame> next() override {
-        if (done_) return std::nullopt;
-        done_ = true;
+    Frame render() override {
         const Params& p = job_.params;
         // Advanced here, not when the render starts: replaying many frames can take a while, and only
         // a started render can be cancelled.
@@ -405,7 +403,6 @@ private:
     Staged<InterleavedGBuffer> parts_;
     mutable std::vector<uint32_t> order_;  // frame_vpls' VPL i is state_->vpls[order_[i]]
     bool gl_gather_ = true;
-    bool done_ = false;
 };
 
 Schema iir_schema() {

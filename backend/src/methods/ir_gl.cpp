@@ -24,13 +24,11 @@
 namespace ml {
 namespace {
 
-class IrGlStream final : public FrameStream {
+class IrGlStream final : public SingleFrameStream {
 public:
     explicit IrGlStream(RenderJob& job) : job_(job) {}
 
-    std::optional<Frame> next() override {
-        if (done_) return std::nullopt;
-        done_ = true;
+    Frame render() override {
         RenderJob& job = job_;
         const gl::Device& device = gl_device();
 
@@ -67,7 +65,6 @@ public:
 
 private:
     RenderJob& job_;
-    bool done_ = false;
 };
 
 Schema ir_gl_schema() {

@@ -45,24 +45,11 @@ VplSet vpls_from_rsm(const gl::ReflectiveShadowMap& rsm, const Bvh& bvh, uint32_
     return set;
 }
 
-Buffer image_of(const std::vector<float>& gl_order, int w, int h, const char* kind, std::string help) {
-    std::vector<float> top_first(size_t(w) * h);
-    for (int y = 0; y < h; ++y)
-        std::copy_n(gl_order.begin() + size_t(h - 1 - y) * w, w, top_first.begin() + size_t(y) * w);
-    for (float& d : top_first)
-        if (d >= 1e37f) d = 0.0f;  // nothing there: shown as 0
-    Buffer b = Buffer::image(w, h, 1, std::move(top_first), kind);
-    b.meta["help"] = std::move(help);
-    return b;
-}
-
-class IsmStream final : public FrameStream {
+class IsmStream final : public SingleFrameStream {
 public:
     explicit IsmStream(RenderJob& job) : job_(job) {}
 
-    std::optional<Frame> next() override {
-        if (done_) return std::nullopt;
-        done_ = true;
+    Frame render() override {
         RenderJob& job = job_;
         const Params& p = job.params;
         const gl::Device& device = gl_device();
@@ -166,12 +153,12 @@ public:
         Frame frame = compose_gathered(*gbuffer, *vpls, *gathered, *filtered, direct.get());
         const gl::ShadowMapAtlas& atlas = maps->atlas;
         const int w = atlas.width(), h = atlas.height();
-        auto after = std::make_shared<Buffer>(image_of(atlas.distances, w, h, "atlas",
+        auto after = std::make_shared<Buffer>(distance_image(atlas.distances, w, h, "atlas",
             "the depth maps after pull-push: distance from each VPL to the nearest point, 0 where none"));
         after->meta["tile"] = atlas.resolution;
         after->meta["columns"] = atlas.columns;
         frame.buffers["ism_atlas"] = after;
-        auto before = std::make_shared<Buffer>(image_of(maps->raw, w, h, "atlas",
+        auto before = std::make_shared<Buffer>(distance_image(maps->raw, w, h, "atlas",
             "the depth maps as splatted, before pull-push: the holes between the points are 0"));
         before->meta["tile"] = atlas.resolution;
         before->meta["columns"] = atlas.columns;
@@ -220,7 +207,6 @@ public:
 
 private:
     RenderJob& job_;
-    bool done_ = false;
 };
 
 Schema ism_schema() {

@@ -27,13 +27,11 @@ Buffer rsm_layer(const gl::ReflectiveShadowMap& m, const std::vector<float>& dat
     return b;
 }
 
-class RsmStream final : public FrameStream {
+class RsmStream final : public SingleFrameStream {
 public:
     explicit RsmStream(RenderJob& job) : job_(job) {}
 
-    std::optional<Frame> next() override {
-        if (done_) return std::nullopt;
-        done_ = true;
+    Frame render() override {
         RenderJob& job = job_;
         const Params& p = job.params;
         const gl::Device& device = gl_device();
@@ -134,7 +132,6 @@ public:
 
 private:
     RenderJob& job_;
-    bool done_ = false;
 };
 
 Schema rsm_schema() {

@@ -30,14 +30,22 @@ Schema& add_interleave_params(Schema& s) {
         .number("normal_tolerance", 0.9, -1.0, 1.0, "geometry filter: the least cosine between the normals");
 }
 
-std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas) {
-    const int w = atlas.width(), h = atlas.height();
+Buffer distance_image(const std::vector<float>& gl_order, int w, int h, const char* kind, std::string help) {
     std::vector<float> pixels(size_t(w) * h);
     for (int y = 0; y < h; ++y)  // GL's row 0 is at the bottom
-        std::copy_n(atlas.distances.begin() + size_t(h - 1 - y) * w, w, pixels.begin() + size_t(y) * w);
+        std::copy_n(gl_order.begin() + size_t(h - 1 - y) * w, w, pixels.begin() + size_t(y) * w);
     for (float& d : pixels)
         if (d >= 1e37f) d = 0.0f;  // no surface in that direction: shown as 0
-    auto b = std::make_shared<Buffer>(Buffer::image(w, h, 1, std::move(pixels), "atlas"));
+    Buffer b = Buffer::image(w, h, 1, std::move(pixels), kind);
+    b.meta["help"] = std::move(help);
+    return b;
+}
+
+std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas) {
+    auto b = std::make_shared<Buffer>(distance_image(
+        atlas.distances, atlas.width(), atlas.height(), "atlas",
+        "distance from each map's centre to the nearest surface (0: none); tiles in rows from the bottom left, a "
+        "hemicube's front face then its four half side faces two to a tile"));
     static const char* names[] = {"paraboloid", "hemicube", "cube", "orthographic"};
     nlohmann::ordered_json maps = nlohmann::ordered_json::array();
     for (size_t i = 0; i < atlas.casters.size(); ++i)
@@ -48,8 +56,6 @@ std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas) 
     b->meta["columns"] = atlas.columns;
     b->meta["rows"] = atlas.rows;
     b->meta["maps"] = std::move(maps);
-    b->meta["help"] = "distance from each map's centre to the nearest surface (0: none); tiles in rows from the "
-                      "bottom left, a hemicube's front face then its four half side faces two to a tile";
     return b;
 }
 

@@ -34,6 +34,10 @@ struct VplShadowMaps {
 // Reads shadow_map and shadow_map_res: a camera move or a new clamp reuses it.
 Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
 
+// A w x h map of distances in GL order (row 0 at the bottom) as an image buffer of `kind`, row 0 at
+// the top, with "no surface" (FLT_MAX) shown as 0.
+Buffer distance_image(const std::vector<float>& gl_order, int w, int h, const char* kind, std::string help);
+
 // The atlas as an image buffer with its layout in meta (tiles, projections).
 std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas);
 

@@ -61,6 +61,22 @@ public:
     virtual std::optional<Frame> next() = 0;
 };
 
+// A method whose render is one frame (the GL methods, iir's frame k): next() gives render() once.
+class SingleFrameStream : public FrameStream {
+public:
+    std::optional<Frame> next() final {
+        if (done_) return std::nullopt;
+        done_ = true;
+        return render();
+    }
+
+protected:
+    virtual Frame render() = 0;
+
+private:
+    bool done_ = false;
+};
+
 struct Method {
     std::string name;
     std::string summary;
