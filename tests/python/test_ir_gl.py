@@ -78,6 +78,34 @@ def test_spot_light_direct_light_through_its_hemisphere_map(projection: str, ren
         assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03
 
 
+@pytest.fixture(scope="module")
+def point_lit(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
+    """cornell-spot with its spot made a point light in the middle of the room: every face of its cube
+    map sees walls, and the blocks cast shadows on the floor."""
+    out = tmp_path_factory.mktemp("point_lit")
+    generator.cornell_spot().write(out)
+    path = out / "cornell-spot.gltf"
+    doc = json.loads(path.read_text())
+    (light,) = doc["extensions"]["KHR_lights_punctual"]["lights"]
+    doc["extensions"]["KHR_lights_punctual"]["lights"] = [{"name": "point", "type": "point", "color": light["color"],
+                                                           "intensity": light["intensity"]}]
+    node = next(n for n in doc["nodes"] if n.get("name") == "spot_light")
+    node["translation"] = [0.25, 0.35, 0.3]
+    node.pop("rotation", None)
+    path.write_text(json.dumps(doc))
+    return ml.Session(str(path))
+
+
+def test_point_light_direct_light_through_its_cube_map(point_lit: ml.Session) -> None:
+    ray = point_lit.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1})
+    gl = point_lit.render("ir-gl", **{**SIZE, **SAME_VPLS})
+    stage = gl.stats["stages"]["shadow_maps"]
+    maps = ray.stats["vpl_count"] - ray.stats["light_paths"] + 1
+    assert stage["maps"] == maps and stage["renders"] == 5 * (maps - 1) + 6, stage  # hemicubes and one cube
+    assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
+    assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03
+
+
 def test_paraboloid_and_hemicube_agree_on_small_triangles(tessellated: ml.Session) -> None:
     hemi = tessellated.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "hemicube"})
     para = tessellated.render("ir-gl", **{**SIZE, **SAME_VPLS, "shadow_map": "paraboloid"})
@@ -102,6 +130,11 @@ def test_interleaving_with_the_filter_is_closer_than_without(cornell: ml.Session
     unfiltered = raw.buffers["indirect_unfiltered"]
     filtered = indirect(raw)
     assert mean_relative_difference(filtered, full) < 0.5 * mean_relative_difference(unfiltered, full)
+    # Every n x n window holds each VPL subset once, so what is left is the light's change across the
+    # window and the edges: 0.11 here (0.56 unfiltered); a window one pixel short, which misses seven
+    # of the sixteen subsets, leaves 0.20.
+    assert mean_relative_difference(filtered, full) < 0.15
+    assert abs(filtered.mean() / full.mean() - 1.0) < 0.01  # the subsets' weights n^2 keep the mean
 
 
 @pytest.fixture(scope="module")

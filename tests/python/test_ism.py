@@ -56,6 +56,31 @@ def test_pull_push_fills_the_holes_between_the_points(cornell: ml.Session) -> No
     assert frame.buffer_info["pullpush_levels"]["meta"]["levels"] == 6  # 32, 16, 8, 4, 2, 1
 
 
+def test_each_vpl_splats_its_own_front_points_at_their_distances(cornell: ml.Session) -> None:
+    """VPL k's raw map holds, texel by texel, the distance to one of its own points (the ism_points
+    buffer: its stretch of the pool) in front of it: not another VPL's points, none from behind its
+    surface, and nothing but distances."""
+    for k in (0, 3, 7):
+        frame = cornell.render("ism", width=32, height=24, vpls=16, ism_points=256, ism_vpl=k, seed=3)
+        raw = frame.buffers["ism_atlas_raw"][..., 0]
+        meta = frame.buffer_info["ism_atlas"]["meta"]
+        tile, columns = meta["tile"], meta["columns"]
+        r0, c0 = (k // columns) * tile, (k % columns) * tile
+        stored = raw[raw.shape[0] - r0 - tile:raw.shape[0] - r0, c0:c0 + tile]
+        stored = stored[stored > 0].astype(np.float64)
+        v = frame.buffers["vpls"]
+        origin = np.array([v["x"][k], v["y"][k], v["z"][k]], np.float64)
+        normal = np.array([v["nx"][k], v["ny"][k], v["nz"][k]], np.float64)
+        points = np.stack([frame.buffers["ism_points"][c] for c in "xyz"], axis=1).astype(np.float64)
+        offset = points - origin
+        front = np.sort(np.linalg.norm(offset[offset @ normal > 0], axis=1))
+        assert len(stored) > 0.5 * len(front)  # 256 points in 1024 texels: few share one
+        at = np.clip(np.searchsorted(front, stored), 1, len(front) - 1)
+        mismatch = np.minimum(abs(front[at] - stored), abs(front[at - 1] - stored)) / stored
+        # the map's centre is the VPL's shadow-ray end, a hair off its surface, not the VPL itself
+        assert np.all(mismatch < 2e-4), (k, mismatch.max())
+
+
 def test_contact_shadows_are_missing(tessellated: ml.Session) -> None:
     """The conclusion slide: ISMs lose contact shadows. Against `ir` the error is largest where the
     blocks stand on the floor and the walls meet it (the band right beside them), and the test measures

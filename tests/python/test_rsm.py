@@ -116,6 +116,11 @@ def test_subsampling_interpolates_where_the_geometry_agrees(spot: ml.Session) ->
     jump[:, 1:] |= np.abs(np.diff(normal, axis=1)).sum(axis=2) > 0.5
     jump[1:, :] |= np.abs(np.diff(normal, axis=0)).sum(axis=2) > 0.5
     assert recomputed[jump].mean() > 3 * recomputed[~jump].mean()
+    assert recomputed[jump].mean() > 0.4  # 0.62 measured; 0.21 if the grid stood for pixels across edges
+    # and so the edges keep their light: 0.09 there (0.27 when the grid is interpolated across them)
+    at_jumps = float(np.abs(sub.buffers["indirect"][jump] - full.buffers["indirect"][jump]).sum()
+                     / full.buffers["indirect"][jump].sum())
+    assert at_jumps < 0.15, at_jumps
 
 
 def test_a_camera_move_reuses_the_rsm(spot: ml.Session) -> None:
