@@ -46,6 +46,9 @@ TEST(GlProgram, CompileErrorsNameFileAndLine) {
     dir.write("broken_lib.comp", std::string("#version 450 core\nlayout(local_size_x = 1) in;\n"
                                              "#include \"bad.glsl\"\nvoid main() {}\n"));
     dir.write("bad.glsl", std::string("float ok() { return 1.0; }\nfloat bad() { return missing_too; }\n"));
+    // the shader folder of this test only; whatever was set before (a mutation run's) comes back after
+    const char* before = std::getenv("MANYLIGHTS_SHADER_DIR");
+    const std::string saved = before ? before : "";
     setenv("MANYLIGHTS_SHADER_DIR", dir.path().c_str(), 1);
     auto message = [](const char* file) {
         return gl::Device::get().run([file]() -> std::string {
@@ -59,7 +62,8 @@ TEST(GlProgram, CompileErrorsNameFileAndLine) {
     };
     const std::string own = message("broken.comp");
     const std::string included = message("broken_lib.comp");
-    unsetenv("MANYLIGHTS_SHADER_DIR");
+    if (before) setenv("MANYLIGHTS_SHADER_DIR", saved.c_str(), 1);
+    else unsetenv("MANYLIGHTS_SHADER_DIR");
     EXPECT_NE(own.find("broken.comp:5:"), std::string::npos) << own;
     EXPECT_NE(included.find("bad.glsl:2:"), std::string::npos) << included;
 }

@@ -34,6 +34,16 @@ SceneGeometry::SceneGeometry(const Scene& scene, uint64_t key) : key_(key) {
     glEnableVertexArrayAttrib(vao, 0);
     glVertexArrayAttribFormat(vao, 0, 3, GL_FLOAT, GL_FALSE, 0);
     glVertexArrayAttribBinding(vao, 0, 0);
+
+    shared_vertices_ = make_buffer(mesh.positions.data(), mesh.positions.size() * sizeof(vec3));
+    indices_ = make_buffer(mesh.triangles.data(), mesh.triangles.size() * sizeof(uvec3));
+    glCreateVertexArrays(1, &vao);
+    indexed_vao_ = VertexArray(vao);
+    glVertexArrayVertexBuffer(vao, 0, shared_vertices_.id(), 0, sizeof(vec3));
+    glVertexArrayElementBuffer(vao, indices_.id());
+    glEnableVertexArrayAttrib(vao, 0);
+    glVertexArrayAttribFormat(vao, 0, 3, GL_FLOAT, GL_FALSE, 0);
+    glVertexArrayAttribBinding(vao, 0, 0);
     check("uploading the scene's triangles");
 }
 
@@ -49,6 +59,11 @@ const SceneGeometry& SceneGeometry::of(const Scene& scene, uint64_t key) {
 void SceneGeometry::draw() const {
     glBindVertexArray(vao_.id());
     if (vertices_ > 0) glDrawArrays(GL_TRIANGLES, 0, vertices_);
+}
+
+void SceneGeometry::draw_indexed() const {
+    glBindVertexArray(indexed_vao_.id());
+    if (vertices_ > 0) glDrawElements(GL_TRIANGLES, vertices_, GL_UNSIGNED_INT, nullptr);
 }
 
 }  // namespace ml::gl

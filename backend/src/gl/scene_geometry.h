@@ -14,6 +14,10 @@ public:
     static const SceneGeometry& of(const Scene& scene, uint64_t key);
 
     void draw() const;  // all triangles, with the vertex array bound
+    // All triangles from the mesh's shared vertices through its index buffer: the same triangles in
+    // the same order (gl_PrimitiveID agrees) for shaders that need positions only. A CPU driver
+    // shades each shared vertex once instead of once per triangle corner (about six times fewer).
+    void draw_indexed() const;
     GLsizei vertex_count() const { return vertices_; }
 
 private:
@@ -22,6 +26,8 @@ private:
     BufferObject vertices_buffer_;
     VertexArray vao_;
     GLsizei vertices_ = 0;
+    BufferObject shared_vertices_, indices_;
+    VertexArray indexed_vao_;
 };
 
 }  // namespace ml::gl

@@ -178,7 +178,7 @@ ShadowMapAtlas render_shadow_maps(const Scene& scene, uint64_t scene_key, std::v
                 set3(program, "axis_c", world(f.c));
                 const float t_scale = 2.0f / (1.0f - f.t_lo);
                 glUniform2f(program.uniform("t_map"), t_scale, -1.0f - f.t_lo * t_scale);
-                geometry.draw();
+                geometry.draw_indexed();  // positions only: each shared vertex shaded once
                 ++atlas.renders;
             }
         }
