@@ -186,17 +186,7 @@ const ResidentAtlas& resident_atlas(const ShadowMapAtlas& atlas, GLint max_buffe
     return r;
 }
 
-// The four images of GatherImages interleaved as vec4s per pixel (the shaders' Sums), and back.
-std::vector<float> pack_sums(const GatherImages& g) {
-    const size_t pixels = size_t(g.width) * g.height;
-    std::vector<float> sums(pixels * 16, 0.0f);
-    const std::vector<float>* images[4] = {&g.shared_direct, &g.direct, &g.clamped, &g.unclamped};
-    for (size_t i = 0; i < pixels; ++i)
-        for (int c = 0; c < 4; ++c)
-            for (int k = 0; k < 3; ++k) sums[(4 * i + c) * 4 + k] = (*images[c])[3 * i + k];
-    return sums;
-}
-
+// The gather's Sums (four vec4s per pixel: shared_direct, direct, clamped, unclamped) as the four images.
 void unpack_sums(const std::vector<float>& sums, GatherImages& g) {
     const size_t pixels = size_t(g.width) * g.height;
     std::vector<float>* images[4] = {&g.shared_direct, &g.direct, &g.clamped, &g.unclamped};
@@ -273,16 +263,26 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
 GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const FilterSettings& s, vec3 eye) {
     GatherImages out = raw;
     if (s.filter == Filter::none || s.interleave <= 1) return out;
+    if (g.spp != 1) throw std::invalid_argument("the GL filter takes a G-buffer of one sample per pixel");
     const size_t pixels = size_t(g.width) * g.height;
-    const std::vector<GlReceiver> receivers = pack_receivers(g);
-    const std::vector<float> sums = pack_sums(raw);
-    std::vector<float> filtered(sums.size());
+    std::vector<float> keys(4 * pixels), sums(12 * pixels), filtered(12 * pixels);
+    const std::vector<float>* images[3] = {&raw.direct, &raw.clamped, &raw.unclamped};
+    for (size_t i = 0; i < pixels; ++i) {
+        const Receiver& r = g.receivers[i];
+        const vec3 n = r.ns;
+        keys[4 * i + 0] = n.x;
+        keys[4 * i + 1] = n.y;
+        keys[4 * i + 2] = n.z;
+        keys[4 * i + 3] = r.segments > 0 ? glm::length(r.position - eye) : -1.0f;
+        for (int c = 0; c < 3; ++c)
+            for (int k = 0; k < 3; ++k) sums[(3 * i + c) * 4 + k] = (*images[c])[3 * i + k];
+    }
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        BufferObject receiver_buffer = make_buffer(receivers.data(), receivers.size() * sizeof(GlReceiver));
+        BufferObject key_buffer = make_buffer(keys.data(), keys.size() * sizeof(float));
         BufferObject sum_buffer = make_buffer(sums.data(), sums.size() * sizeof(float));
         BufferObject filtered_buffer = make_buffer(nullptr, filtered.size() * sizeof(float), true);
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, key_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, filtered_buffer.id());
         const Program& f = programs().filter;
@@ -290,7 +290,6 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
         glUniform2i(f.uniform("size"), g.width, g.height);
         glUniform1i(f.uniform("interleave"), s.interleave);
         glUniform1i(f.uniform("mode"), int(s.filter));
-        glUniform3f(f.uniform("eye"), eye.x, eye.y, eye.z);
         glUniform1f(f.uniform("depth_tolerance"), s.depth_tolerance);
         glUniform1f(f.uniform("normal_tolerance"), s.normal_tolerance);
         if (pixels > 0) glDispatchCompute(GLuint((g.width + 7) / 8), GLuint((g.height + 7) / 8), 1);
@@ -300,8 +299,11 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
         check("the interleaved-sampling filter");
     });
     out.ms = ms_since(start);
-    unpack_sums(filtered, out);
-    return out;
+    std::vector<float>* outputs[3] = {&out.direct, &out.clamped, &out.unclamped};
+    for (size_t i = 0; i < pixels; ++i)
+        for (int c = 0; c < 3; ++c)
+            for (int k = 0; k < 3; ++k) (*outputs[c])[3 * i + k] = filtered[(3 * i + c) * 4 + k];
+    return out;  // shared_direct as it was: the lights' own VPLs are not interleaved
 }
 
 }  // namespace ml::gl

@@ -134,6 +134,7 @@ Staged<gl::GatherImages> deferred_gather_stage(RenderJob& job, const Staged<VplS
         s.shadow_bias = static_cast<float>(p.number("shadow_bias"));
         gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, casters, atlas, s);
         log.counts["pairs"] = g.pairs;
+        log.counts["gl_ms"] = g.ms;
         log.bytes = g.bytes();
         return g;
     });
@@ -156,6 +157,7 @@ Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbu
         s.normal_tolerance = static_cast<float>(p.number("normal_tolerance"));
         const PinholeCamera camera(job.camera, job.width(), job.height());
         gl::GatherImages f = gl::filter_interleaved(*gbuffer, *gathered, s, camera.eye());
+        log.counts["gl_ms"] = f.ms;
         log.bytes = f.bytes();
         return f;
     });
