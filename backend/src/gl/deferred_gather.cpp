@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <optional>
 #include <stdexcept>
 
 #include "gl/device.h"
@@ -146,12 +148,40 @@ std::vector<GlMap> pack_maps(const ShadowMapAtlas& atlas) {
 }
 
 struct Programs {
-    Program gather = Program::compute("vpl_gather.comp");  // the atlas as a texture
-    Program gather_buffer = Program::compute("vpl_gather.comp", {"ATLAS_IN_BUFFER 1"});
     Program filter = Program::compute("interleave_filter.comp");
     GLint max_buffer_bytes = 0;
     Programs() { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); }
+
+    // The gather for the atlas as a storage buffer or a texture, with the VPLs' hemisphere
+    // projection compiled in; each made when first asked for.
+    const Program& gather(bool atlas_in_buffer, Projection vpl_projection) const {
+        std::unique_ptr<Program>& p = gathers[atlas_in_buffer][vpl_projection == Projection::hemicube];
+        if (!p) {
+            std::vector<std::string> defines = {"VPL_PROJECTION " + std::to_string(int(vpl_projection))};
+            if (atlas_in_buffer) defines.push_back("ATLAS_IN_BUFFER 1");
+            p = std::make_unique<Program>(Program::compute("vpl_gather.comp", defines));
+        }
+        return *p;
+    }
+
+private:
+    mutable std::unique_ptr<Program> gathers[2][2];
 };
+
+// The one hemisphere projection of the maps of the VPLs that are not the lights' own (vpl_casters
+// gives them all the same); paraboloid when there are none.
+Projection vpl_projection(const VplCasters& casters) {
+    std::optional<Projection> found;
+    for (size_t k = 0; k < casters.vpl_map.size(); ++k) {
+        if (casters.merged_into[k] != Vpl::kNone || casters.vpl_map[k] < 0) continue;
+        const Projection p = casters.casters[size_t(casters.vpl_map[k])].projection;
+        if (p != Projection::paraboloid && p != Projection::hemicube)
+            throw std::logic_error("deferred_gather: a VPL's map is not a hemisphere projection");
+        if (found && *found != p) throw std::logic_error("deferred_gather: the VPLs' maps mix projections");
+        found = p;
+    }
+    return found.value_or(Projection::paraboloid);
+}
 
 const Programs& programs() {
     static Programs& p = *new Programs();  // lives with the context
@@ -233,7 +263,7 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         const ResidentAtlas& resident = resident_atlas(atlas, programs_.max_buffer_bytes);
         if (resident.in_buffer) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, resident.buffer.id());
         else glBindTextureUnit(0, resident.texture.id());
-        const Program& p = resident.in_buffer ? programs_.gather_buffer : programs_.gather;
+        const Program& p = programs_.gather(resident.in_buffer, vpl_projection(casters));
         p.use();
         glUniform2i(p.uniform("size"), g.width, g.height);
         glUniform1i(p.uniform("vpl_count"), int(vpls.size()));

@@ -23,10 +23,11 @@ float fetch(int tile, vec2 st, float t_lo, int row0, int rows) {
     return atlas_at(origin + texel);
 }
 
-// The stored distance towards `offset` (world, x - origin) in map m; `local` is offset in the map's frame.
-float stored_distance(ShadowMap m, vec3 offset) {
+// The stored distance towards `offset` (world, x - origin) in map m, whose projection is
+// `projection` (m.origin.w): a caller that knows it at compile time passes it as a constant, and the
+// other projections' code folds away (a CPU driver runs both sides of a branch it cannot prove uniform).
+float stored_distance(ShadowMap m, vec3 offset, int projection) {
     const vec3 l = vec3(dot(offset, m.t.xyz), dot(offset, m.b.xyz), dot(offset, m.n.xyz));
-    const int projection = int(m.origin.w);
     const int first = int(m.t.w);
     if (projection == 0) {  // paraboloid
         const vec3 d = l / max(length(l), 1e-30);

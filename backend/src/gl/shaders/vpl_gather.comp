@@ -23,9 +23,16 @@ uniform int clamp_mode;
 uniform float clamp_c, contribution_scale;
 uniform float shadow_bias;  // relative to the distance
 
-bool visible(int map, vec3 x, vec3 ng, bool orthographic) {
+// VPL_PROJECTION: the projection of every map but the lights' own (which are the shared VPLs':
+// spots, point and directional lights), one of the VPLs' hemisphere projections (gl/deferred_gather.h).
+#ifndef VPL_PROJECTION
+#define VPL_PROJECTION 1
+#endif
+
+bool visible(int map, vec3 x, vec3 ng, bool orthographic, bool shared_vpl) {
     if (map < 0) return true;
     const ShadowMap m = maps[map];
+    const int projection = shared_vpl ? int(m.origin.w) : VPL_PROJECTION;
     const vec3 offset = x - m.origin.xyz;
     const float distance = orthographic ? dot(offset, m.n.xyz) : length(offset);
     // Slope bias: across one texel a surface seen at angle theta changes its distance by about
@@ -34,8 +41,8 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic) {
     const vec3 dir = orthographic ? m.n.xyz : offset / max(distance, 1e-30);
     const float cos_theta = max(abs(dot(ng, dir)), 0.05);
     const float tan_theta = sqrt(1.0 - cos_theta * cos_theta) / cos_theta;
-    const float texel = (int(m.origin.w) == 0 ? 4.0 : 2.0) / float(map_resolution);
-    return distance <= stored_distance(m, offset) + distance * (shadow_bias + texel * tan_theta);
+    const float texel = (projection == 0 ? 4.0 : 2.0) / float(map_resolution);
+    return distance <= stored_distance(m, offset, projection) + distance * (shadow_bias + texel * tan_theta);
 }
 
 // Adds VPL j's contribution at receiver r, weighted w. Written without early returns: every test
@@ -66,7 +73,7 @@ void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct
     } else if (emitter == 2) {
         edf *= spot_profile(vpls[j].lobe_n, -dot(to_vpl, vpls[j].lobe_wi.xyz));
     }
-    ok = ok && !is_black(brdf) && !is_black(edf) && visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional);
+    ok = ok && !is_black(brdf) && !is_black(edf) && visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, shared_vpl);
     const float weight = ok ? w : 0.0;
     if (bounce == 0) {
         const vec3 c = edf * brdf * (g * weight);
