@@ -1,5 +1,6 @@
 #include "gl/shadow_maps.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -82,9 +83,9 @@ std::vector<float> caster_tiles(const ShadowMapAtlas& atlas, size_t caster) {
     const int r = atlas.resolution, n = tiles_of(atlas.casters[caster].projection);
     std::vector<float> out(size_t(n) * r * r);
     for (int t = 0; t < n; ++t)
-        for (int y = 0; y < r; ++y)
-            for (int x = 0; x < r; ++x)
-                out[(size_t(t) * r + y) * r + x] = atlas.distances[texel_index(atlas, atlas.first_tile[caster] + t, x, y)];
+        for (int y = 0; y < r; ++y)  // a tile's row is a run of the atlas's row
+            std::copy_n(atlas.distances.begin() + texel_index(atlas, atlas.first_tile[caster] + t, 0, y), r,
+                        out.begin() + (size_t(t) * r + y) * r);
     return out;
 }
 
@@ -104,8 +105,8 @@ ShadowMapAtlas assemble_atlas(std::vector<ShadowCaster> casters, int resolution,
         if (!tiles[i] || tiles[i]->size() != size_t(n) * r * r) throw std::invalid_argument("assemble_atlas: a map of the wrong size");
         for (int t = 0; t < n; ++t)
             for (int y = 0; y < r; ++y)
-                for (int x = 0; x < r; ++x)
-                    atlas.distances[texel_index(atlas, atlas.first_tile[i] + t, x, y)] = (*tiles[i])[(size_t(t) * r + y) * r + x];
+                std::copy_n(tiles[i]->begin() + (size_t(t) * r + y) * r, r,
+                            atlas.distances.begin() + texel_index(atlas, atlas.first_tile[i] + t, 0, y));
     }
     return atlas;
 }
