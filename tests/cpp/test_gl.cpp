@@ -73,8 +73,15 @@ TEST(GlProgram, EveryShaderOfTheProjectCompiles) {
         gl::Program::graphics("visibility.vert", "visibility.frag");
         gl::Program::graphics("shadow_face.vert", "shadow_distance.frag");
         gl::Program::graphics("shadow_paraboloid.vert", "shadow_distance.frag");
-        gl::Program::compute("vpl_gather.comp");
+        for (const char* projection : {"VPL_PROJECTION 0", "VPL_PROJECTION 1"})
+            for (bool in_buffer : {false, true}) {
+                std::vector<std::string> defines = {projection};
+                if (in_buffer) defines.push_back("ATLAS_IN_BUFFER 1");
+                gl::Program::compute("vpl_gather.comp", defines);
+            }
         gl::Program::compute("interleave_filter.comp");
+        gl::Program::compute("rsm_gather.comp");
+        gl::Program::compute("ism_splat.comp");
     });
 }
 

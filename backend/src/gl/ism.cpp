@@ -1,5 +1,6 @@
 #include "gl/ism.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -118,7 +119,14 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
         throw std::invalid_argument(std::to_string(tiles) + " VPLs of " + std::to_string(res) + "x" +
                                     std::to_string(res) + " need a " + std::to_string(w) + "x" + std::to_string(h) +
                                     " ISM atlas, larger than the device's " +
-                                    std::to_string(device.info().max_texture_size) + ": use fewer vpls or a smaller ism_res");
+                                    std::to_string(device.info().max_texture_size) + ": use fewer vpls or a smaller shadow_map_res");
+    GLint max_buffer_bytes = 0;
+    device.run([&] { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); });
+    if (double(w) * h * sizeof(float) > double(max_buffer_bytes))
+        throw std::invalid_argument(std::to_string(tiles) + " VPLs of " + std::to_string(res) + "x" + std::to_string(res) +
+                                    " need a " + std::to_string(w) + "x" + std::to_string(h) +
+                                    " ISM atlas, more than the device's largest storage buffer (" +
+                                    std::to_string(max_buffer_bytes >> 20) + " MiB): use fewer vpls or a smaller shadow_map_res");
     out.raw.assign(size_t(w) * h, kNothing);
     const size_t pool = points.count();
     if (tiles > 0 && pool > 0 && s.points_per_vpl > 0) {
@@ -134,42 +142,31 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
         for (size_t i = 0; i < pool; ++i)
             for (int c = 0; c < 3; ++c) pool_xyzw[4 * i + c] = points.xyz[3 * i + c];
         device.run([&] {
-            static Program& program = *new Program(Program::graphics("ism_splat.vert", "ism_splat.frag"));
+            static Program& program = *new Program(Program::compute("ism_splat.comp"));
             BufferObject point_buffer = make_buffer(pool_xyzw.data(), pool_xyzw.size() * sizeof(float));
             BufferObject caster_buffer = make_buffer(gl_casters.data(), gl_casters.size() * sizeof(GlCaster));
-            Texture color = make_texture_2d(GL_R32F, w, h);
-            Texture depth = make_texture_2d(GL_DEPTH_COMPONENT32F, w, h);
-            Framebuffer fb = make_framebuffer(color.id(), depth.id(), "the ISM atlas");
-            glBindFramebuffer(GL_FRAMEBUFFER, fb.id());
-            glViewport(0, 0, w, h);
-            glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
-            glEnable(GL_DEPTH_TEST);
-            glDepthFunc(GL_GREATER);
-            glDisable(GL_PROGRAM_POINT_SIZE);
-            glPointSize(1.0f);
-            glClearBufferfv(GL_COLOR, 0, &kNothing);
-            const float far_depth = 0.0f;
-            glClearBufferfv(GL_DEPTH, 0, &far_depth);
+            BufferObject atlas_buffer = make_buffer(out.raw.data(), out.raw.size() * sizeof(float), true);
             glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, point_buffer.id());
             glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, caster_buffer.id());
+            glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, atlas_buffer.id());
             program.use();
             glUniform1i(program.uniform("points_per_vpl"), s.points_per_vpl);
             glUniform1i(program.uniform("pool_size"), int(pool));
             glUniform1i(program.uniform("columns"), atlas.columns);
             glUniform1i(program.uniform("resolution"), res);
-            glUniform2f(program.uniform("atlas_size"), float(w), float(h));
+            glUniform1i(program.uniform("atlas_width"), w);
             glUniform1f(program.uniform("near_plane"), atlas.near_plane);
-            GLuint vao = 0;
-            glCreateVertexArrays(1, &vao);  // attribute-less: the points come from the SSBO
-            VertexArray vertex_array(vao);
-            glBindVertexArray(vao);
             glFinish();
             const auto start = std::chrono::steady_clock::now();
-            glDrawArraysInstanced(GL_POINTS, 0, s.points_per_vpl, tiles);
+            constexpr int kMaxGroups = 65535;  // the least GL_MAX_COMPUTE_WORK_GROUP_COUNT any device has
+            for (int first = 0; first < tiles; first += kMaxGroups) {
+                glUniform1i(program.uniform("first_vpl"), first);
+                glDispatchCompute(GLuint((s.points_per_vpl + 63) / 64), GLuint(std::min(kMaxGroups, tiles - first)), 1);
+            }
+            glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
             glFinish();
             out.splat_ms = ms_since(start);
-            glGetTextureImage(color.id(), 0, GL_RED, GL_FLOAT, GLsizei(out.raw.size() * 4), out.raw.data());
-            glBindFramebuffer(GL_FRAMEBUFFER, 0);
+            glGetNamedBufferSubData(atlas_buffer.id(), 0, GLsizeiptr(out.raw.size() * sizeof(float)), out.raw.data());
             check("splatting the ISM points");
         });
         out.points_splatted = uint64_t(tiles) * uint64_t(s.points_per_vpl);
