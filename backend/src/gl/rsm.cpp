@@ -193,9 +193,11 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         BufferObject indirect_buffer = make_buffer(nullptr, indirect.size() * sizeof(float), true);
         BufferObject low_buffer = make_buffer(nullptr, size_t(grid_w) * grid_h * 16);
         BufferObject trace_buffer = make_buffer(nullptr, trace.size() * sizeof(float), true);
+        const std::vector<uint32_t> no_pixels(1 + (k > 1 ? pixels : 0), 0u);  // the count, then the list
+        BufferObject recompute_buffer = make_buffer(no_pixels.data(), no_pixels.size() * sizeof(uint32_t), true);
         const GLuint buffers[] = {0, receiver_buffer.id(), texel_buffer.id(), pattern_buffer.id(), direct_buffer.id(),
-                                  indirect_buffer.id(), low_buffer.id(), trace_buffer.id()};
-        for (GLuint b = 1; b < 8; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, b, buffers[b]);
+                                  indirect_buffer.id(), low_buffer.id(), trace_buffer.id(), recompute_buffer.id()};
+        for (GLuint b = 1; b < 9; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, b, buffers[b]);
         program.use();
         const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
         const RasterView& v = rsm.view;
@@ -228,6 +230,12 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         if (k > 1) {
             dispatch(1, grid_w, grid_h);
             dispatch(2, g.width, g.height);
+            uint32_t count = 0;
+            glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
+            glGetNamedBufferSubData(recompute_buffer.id(), 0, sizeof(count), &count);
+            glUniform1i(program.uniform("mode"), 3);
+            if (count > 0) glDispatchCompute(GLuint((count + 63) / 64), 1, 1);
+            glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
         }
         glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
         glGetNamedBufferSubData(direct_buffer.id(), 0, GLsizeiptr(direct.size() * 4), direct.data());

@@ -5,8 +5,10 @@
 // (the paper folds the 1/pi of a diffuse emitter into Phi_p), with no visibility between p and x.
 // Modes: 0 direct light (the RSM's depths as the light's shadow map), and the indirect light at every
 // pixel when not subsampling; 1 the indirect light at every k-th pixel (the low-resolution grid);
-// 2 every pixel from the four grid pixels around it where their normals and depths agree, else
-// computed anew (gl/rsm.h).
+// 2 every pixel from the four grid pixels around it where their normals and depths agree, else put on
+// the list of pixels to compute anew; 3 those, one invocation each (gl/rsm.h). The list keeps the
+// few recomputed pixels from holding up whole SIMD groups of interpolated ones, which a CPU driver
+// would otherwise run through the 400 samples with them.
 #include "vpl_common.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -24,6 +26,7 @@ layout(std430, binding = 4) buffer Direct { vec4 direct_out[]; };
 layout(std430, binding = 5) buffer Indirect { vec4 indirect_out[]; };  // w: 1 where recomputed
 layout(std430, binding = 6) buffer Low { vec4 low[]; };               // the grid; w: 1 where valid
 layout(std430, binding = 7) buffer Trace { vec4 trace[]; };           // the traced pixel's samples
+layout(std430, binding = 8) buffer Recompute { uint recompute_count; uint recompute[]; };
 
 uniform int mode;
 uniform ivec2 size;
@@ -119,6 +122,13 @@ bool agrees(Receiver r, Receiver s) {
 }
 
 void main() {
+    if (mode == 3) {  // the list of mode 2, 64 per workgroup
+        const uint slot = gl_WorkGroupID.x * 64u + gl_LocalInvocationIndex;
+        if (slot >= recompute_count) return;
+        const int i = int(recompute[slot]);
+        indirect_out[i] = vec4(indirect_light(receivers[i], i == trace_pixel), 1.0);
+        return;
+    }
     const ivec2 q = ivec2(gl_GlobalInvocationID.xy);
     if (mode == 1) {  // the grid
         const ivec2 px = q * subsample;
@@ -161,6 +171,10 @@ void main() {
         weight += w;
     }
     const bool traced = i == trace_pixel;
-    if (suitable >= 3 && weight > 0.0 && !traced) indirect_out[i] = vec4(sum / weight, 0.0);
-    else indirect_out[i] = vec4(indirect_light(r, traced), 1.0);
+    if (suitable >= 3 && weight > 0.0 && !traced) {
+        indirect_out[i] = vec4(sum / weight, 0.0);
+    } else {
+        recompute[atomicAdd(recompute_count, 1u)] = uint(i);
+        indirect_out[i] = vec4(0.0, 0.0, 0.0, 1.0);
+    }
 }
