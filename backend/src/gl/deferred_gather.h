@@ -18,9 +18,9 @@ enum class Filter : int { none = 0, box = 1, geometry = 2 };
 Filter parse_filter(const std::string& name);  // "none" | "box" | "geometry"
 
 // The VPLs' shadow casters: one hemisphere map per surface or area-light VPL; one map per light for
-// the lights' own VPLs (a spot: the hemisphere map about its axis; a point light: a cube; directional:
-// orthographic), which are merged into one VPL
-// per light with their powers summed (every light path starts at the same point of a punctual light).
+// the lights' own VPLs (a spot: the hemisphere map about its axis; a point light: a cube; a
+// directional light: orthographic), which are merged into one VPL per light with their powers
+// summed (every light path starts at the same point of a punctual light).
 struct VplCasters {
     std::vector<ShadowCaster> casters;
     std::vector<int> vpl_map;         // per VPL of the set: its caster (the merged VPL's, when merged)

@@ -123,8 +123,8 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
     GLint max_buffer_bytes = 0;
     device.run([&] { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); });
     if (double(w) * h * sizeof(float) > double(max_buffer_bytes))
-        throw std::invalid_argument(std::to_string(tiles) + " VPLs of " + std::to_string(res) + "x" + std::to_string(res) +
-                                    " need a " + std::to_string(w) + "x" + std::to_string(h) +
+        throw std::invalid_argument(std::to_string(tiles) + " VPLs of " + std::to_string(res) + "x" +
+                                    std::to_string(res) + " need a " + std::to_string(w) + "x" + std::to_string(h) +
                                     " ISM atlas, more than the device's largest storage buffer (" +
                                     std::to_string(max_buffer_bytes >> 20) + " MiB): use fewer vpls or a smaller shadow_map_res");
     out.raw.assign(size_t(w) * h, kNothing);

@@ -10,8 +10,8 @@
 // update, and random access to frame k replays from the nearest cached state. The gather goes
 // through one seam (incremental/frame_vpls.h: the frame's VPLs with stable ids, new ones marked),
 // served by the GL device (gather = shadow_maps: every VPL keeps its shadow map while it lives, so a
-// frame renders maps for its new VPLs only, plus the moving spot's own (hemisphere) map; then the deferred
-// gather, interleaving and filter of ir-gl) or by the CPU ray-traced gather (gather = rays). Its
+// frame renders maps for its new VPLs only, plus the moving spot's own hemisphere map; then the
+// deferred gather, interleaving and filter of ir-gl) or by the CPU ray-traced gather (gather = rays). Its
 // cache key is the VPL set's content, so a frame whose light did not move gathers nothing new either.
 #include <bit>
 #include <string>
@@ -137,7 +137,8 @@ public:
 
 private:
     // The GL path: the frame's VPLs and the spot (a light VPL: its hemisphere map about its axis is
-    // the direct light's shadow map), each VPL's map from the cache while the VPL lives, the new ones rendered.
+    // the direct light's shadow map), each VPL's map from the cache while the VPL lives, the new
+    // ones rendered.
     Frame gl_frame(const FrameVpls& f) {
         RenderJob& job = job_;
         const Params& p = job.params;

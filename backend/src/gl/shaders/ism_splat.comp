@@ -1,7 +1,7 @@
 #version 450 core
-// Imperfect shadow maps (Ritschel et al. 2008): workgroup row y is VPL first_vpl + y, invocation k its k-th
-// point, taken from the pool at (y * points_per_vpl + k) mod pool_size, so that every VPL has a
-// different subset. The point lands in the VPL's paraboloid map (as shaders/shadow_paraboloid.vert
+// Imperfect shadow maps (Ritschel et al. 2008): workgroup row y is VPL i = first_vpl + y, invocation
+// k its k-th point, taken from the pool at (i * points_per_vpl + k) mod pool_size, so that every VPL
+// has a different subset. The point lands in the VPL's paraboloid map (as shaders/shadow_paraboloid.vert
 // maps directions), in its tile of the atlas, one texel, which keeps the nearest point's distance.
 // The paper splats points with the rasteriser; a compute pass with atomicMin does the same (positive
 // floats order as their bits) and spreads over every core of a CPU driver, whose vertex stage is

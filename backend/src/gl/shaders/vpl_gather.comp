@@ -73,7 +73,8 @@ void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct
     } else if (emitter == 2) {
         edf *= spot_profile(vpls[j].lobe_n, -dot(to_vpl, vpls[j].lobe_wi.xyz));
     }
-    ok = ok && !is_black(brdf) && !is_black(edf) && visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, shared_vpl);
+    ok = ok && !is_black(brdf) && !is_black(edf) &&
+         visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, shared_vpl);
     const float weight = ok ? w : 0.0;
     if (bounce == 0) {
         const vec3 c = edf * brdf * (g * weight);
