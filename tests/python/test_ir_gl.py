@@ -197,6 +197,22 @@ def test_a_camera_move_reuses_vpls_and_shadow_maps_and_a_clamp_change_only_the_g
     assert refiltered["gather"] == "reused" and refiltered["filter"] == "ran"
 
 
+def test_each_gather_reads_the_receivers_of_its_own_view(cornell: ml.Session) -> None:
+    """The receivers stay on the device under their G-buffer's key. A camera move brings new ones; a
+    clamp change back in the first view (its G-buffer from the cache) brings the first view's back.
+    Each matches `ir` with the same VPLs in the same view."""
+    camera = {"eye": [0.3, 0.25, -0.6], "target": [0.278, 0.27, 0.28], "up": [0, 1, 0], "yfov_deg": 45.0}
+    params = {**SIZE, **SAME_VPLS, "interleave": 1}
+    cornell.render("ir-gl", **params)
+    for step in ({"camera": camera}, {"clamp": 0.3}):
+        gl = cornell.render("ir-gl", **{**params, **step})
+        assert stage_status(gl)["gather"] == "ran"
+        ray = cornell.render("ir", **{**SIZE, **SAME_VPLS, "gather_spp": 1, **step})
+        assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.03, step
+        assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03, step
+    assert stage_status(gl)["gbuffer"] == "reused"
+
+
 def test_buffers(cornell: ml.Session) -> None:
     frame = cornell.render("ir-gl", **{**SIZE, "vpls": 32, "interleave": 2})
     atlas = frame.buffers["shadow_maps"]

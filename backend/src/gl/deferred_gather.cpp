@@ -233,14 +233,14 @@ double ms_since(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCasters& casters,
-                             const ShadowMapAtlas& atlas, const DeferredGatherSettings& s) {
+                             const ShadowMapAtlas& atlas, const DeferredGatherSettings& s, uint64_t gbuffer_key) {
     if (casters.vpl_map.size() != set.vpls.size()) throw std::invalid_argument("deferred_gather: casters of another VPL set");
     if (s.interleave < 1) throw std::invalid_argument("interleave must be at least 1");
     GatherImages out;
     out.width = g.width;
     out.height = g.height;
     const size_t pixels = size_t(g.width) * g.height;
-    const std::vector<GlReceiver> receivers = pack_receivers(g);
+    if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
     int shared_count = 0;
     const std::vector<GlVpl> vpls = pack_vpls(set, casters, shared_count);
     const std::vector<GlMap> maps = pack_maps(atlas);
@@ -251,11 +251,11 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
     std::vector<float> sums(pixels * 16);
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        BufferObject receiver_buffer = make_buffer(receivers.data(), receivers.size() * sizeof(GlReceiver));
+        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
         BufferObject vpl_buffer = make_buffer(vpls.data(), vpls.size() * sizeof(GlVpl));
         BufferObject map_buffer = make_buffer(maps.data(), maps.size() * sizeof(GlMap));
         BufferObject sum_buffer = make_buffer(nullptr, sums.size() * sizeof(float), true);
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer);
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, vpl_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, map_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());

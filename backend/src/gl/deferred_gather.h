@@ -48,9 +48,11 @@ struct GatherImages {
     size_t bytes() const { return 4 * shared_direct.size() * sizeof(float); }
 };
 
-// Every VPL of `set`; `casters` from vpl_casters(set, ...), `atlas` their rendered maps.
+// Every VPL of `set`; `casters` from vpl_casters(set, ...), `atlas` their rendered maps;
+// `gbuffer_key` the G-buffer's stage key (resident_receivers; 0: none).
 GatherImages deferred_gather(const GBuffer& gbuffer, const VplSet& set, const VplCasters& casters,
-                             const ShadowMapAtlas& atlas, const DeferredGatherSettings& settings);
+                             const ShadowMapAtlas& atlas, const DeferredGatherSettings& settings,
+                             uint64_t gbuffer_key = 0);
 
 struct FilterSettings {
     Filter filter = Filter::geometry;

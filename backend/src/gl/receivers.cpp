@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "gl/objects.h"
+
 namespace ml::gl {
 
 std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
@@ -28,6 +30,23 @@ std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
         put(o.weight, r.weight);
     }
     return out;
+}
+
+GLuint resident_receivers(const GBuffer& g, uint64_t key) {
+    struct Resident {
+        uint64_t key = 0;
+        size_t count = 0;
+        BufferObject buffer;
+    };
+    static Resident& resident = *new Resident();  // lives with the context
+    if (key == 0 || resident.key != key || resident.count != g.receivers.size()) {
+        resident.buffer.reset();
+        const std::vector<GlReceiver> packed = pack_receivers(g);
+        resident.buffer = make_buffer(packed.data(), packed.size() * sizeof(GlReceiver));
+        resident.key = key;
+        resident.count = g.receivers.size();
+    }
+    return resident.buffer.id();
 }
 
 }  // namespace ml::gl

@@ -1,9 +1,11 @@
 #pragma once
 // The receivers of a spp-1 G-buffer (cpu/vpl_gather.h) as the GL gathers read them: shaders/
 // vpl_common.glsl's `Receiver`, std430, vec4s only.
+#include <cstdint>
 #include <vector>
 
 #include "cpu/vpl_gather.h"
+#include "gl/gl.h"
 
 namespace ml::gl {
 
@@ -12,6 +14,11 @@ struct alignas(16) GlReceiver {
 };
 
 std::vector<GlReceiver> pack_receivers(const GBuffer& gbuffer);
+
+// The receivers of `gbuffer` as a storage buffer on the device (GL thread only). The last G-buffer
+// stays resident under `key` (its stage key: the same key, the same receivers), so gathering it again
+// (a new clamp, an iir frame under a still camera) packs and uploads nothing. Key 0 is never kept.
+GLuint resident_receivers(const GBuffer& gbuffer, uint64_t key);
 
 inline void put(float (&dst)[4], vec3 v, float w = 0.0f) {
     dst[0] = v.x;

@@ -160,14 +160,14 @@ double ms_since(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const RsmPattern& pattern,
-                     const RsmGatherSettings& s) {
+                     const RsmGatherSettings& s, uint64_t gbuffer_key) {
     RsmImages out;
     out.width = g.width;
     out.height = g.height;
     const size_t pixels = size_t(g.width) * g.height;
     const int k = std::max(1, s.subsample);
     const int grid_w = (g.width + k - 1) / k, grid_h = (g.height + k - 1) / k;
-    const std::vector<GlReceiver> receivers = pack_receivers(g);
+    if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
     const size_t texels = size_t(rsm.resolution) * rsm.resolution;
     std::vector<float> texel_data(texels * 12);
     for (size_t i = 0; i < texels; ++i)
@@ -186,7 +186,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
         static Program& program = *new Program(Program::compute("rsm_gather.comp"));  // lives with the context
-        BufferObject receiver_buffer = make_buffer(receivers.data(), receivers.size() * sizeof(GlReceiver));
+        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
         BufferObject texel_buffer = make_buffer(texel_data.data(), texel_data.size() * sizeof(float));
         BufferObject pattern_buffer = make_buffer(pattern_data.data(), pattern_data.size() * sizeof(float));
         BufferObject direct_buffer = make_buffer(nullptr, direct.size() * sizeof(float), true);
@@ -195,7 +195,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         BufferObject trace_buffer = make_buffer(nullptr, trace.size() * sizeof(float), true);
         const std::vector<uint32_t> no_pixels(1 + (k > 1 ? pixels : 0), 0u);  // the count, then the list
         BufferObject recompute_buffer = make_buffer(no_pixels.data(), no_pixels.size() * sizeof(uint32_t), true);
-        const GLuint buffers[] = {0, receiver_buffer.id(), texel_buffer.id(), pattern_buffer.id(), direct_buffer.id(),
+        const GLuint buffers[] = {0, receiver_buffer, texel_buffer.id(), pattern_buffer.id(), direct_buffer.id(),
                                   indirect_buffer.id(), low_buffer.id(), trace_buffer.id(), recompute_buffer.id()};
         for (GLuint b = 1; b < 9; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, b, buffers[b]);
         program.use();

@@ -70,7 +70,8 @@ struct RsmImages {
     size_t bytes() const { return (direct.size() + indirect.size() + recomputed.size() + trace.size()) * sizeof(float); }
 };
 
+// `gbuffer_key`: the G-buffer's stage key (gl/receivers.h resident_receivers; 0: none).
 RsmImages rsm_gather(const GBuffer& gbuffer, const ReflectiveShadowMap& rsm, const RsmPattern& pattern,
-                     const RsmGatherSettings& settings);
+                     const RsmGatherSettings& settings, uint64_t gbuffer_key = 0);
 
 }  // namespace ml::gl

@@ -77,7 +77,7 @@ public:
                 s.normal_tolerance = float(p.number("normal_tolerance"));
                 s.eye = job.camera.eye;
                 if (traced) s.trace_pixel = traced->y * job.width() + traced->x;
-                gl::RsmImages im = gl::rsm_gather(*gbuffer, *rsm, *pattern, s);
+                gl::RsmImages im = gl::rsm_gather(*gbuffer, *rsm, *pattern, s, gbuffer.key);
                 log.counts["samples"] = im.samples_evaluated;
                 log.bytes = im.bytes();
                 return im;

@@ -132,7 +132,7 @@ Staged<gl::GatherImages> deferred_gather_stage(RenderJob& job, const Staged<VplS
         s.max_depth = p.int32("max_depth");
         s.interleave = p.int32("interleave");
         s.shadow_bias = static_cast<float>(p.number("shadow_bias"));
-        gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, casters, atlas, s);
+        gl::GatherImages g = gl::deferred_gather(*gbuffer, *vpls, casters, atlas, s, gbuffer.key);
         log.counts["pairs"] = g.pairs;
         log.counts["gl_ms"] = g.ms;
         log.bytes = g.bytes();
