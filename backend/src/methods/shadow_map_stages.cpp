@@ -1,5 +1,7 @@
 #include "methods/shadow_map_stages.h"
 
+#include <algorithm>
+
 #include "gl/raster_hits.h"
 #include "scene/pinhole_camera.h"
 
@@ -32,10 +34,10 @@ Schema& add_interleave_params(Schema& s) {
 
 Buffer distance_image(const std::vector<float>& gl_order, int w, int h, const char* kind, std::string help) {
     std::vector<float> pixels(size_t(w) * h);
-    for (int y = 0; y < h; ++y)  // GL's row 0 is at the bottom
-        std::copy_n(gl_order.begin() + size_t(h - 1 - y) * w, w, pixels.begin() + size_t(y) * w);
-    for (float& d : pixels)
-        if (d >= 1e37f) d = 0.0f;  // no surface in that direction: shown as 0
+    for (int y = 0; y < h; ++y) {  // GL's row 0 is at the bottom; no surface in that direction: 0
+        const auto row = gl_order.begin() + size_t(h - 1 - y) * w;
+        std::transform(row, row + w, pixels.begin() + size_t(y) * w, [](float d) { return d >= 1e37f ? 0.0f : d; });
+    }
     Buffer b = Buffer::image(w, h, 1, std::move(pixels), kind);
     b.meta["help"] = std::move(help);
     return b;
