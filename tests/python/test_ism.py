@@ -121,6 +121,21 @@ def test_more_vpls_than_the_atlas_holds_is_a_clear_error(cornell: ml.Session) ->
     assert error.value.field == "vpls"
 
 
+def test_an_atlas_larger_than_a_storage_buffer_and_one_dispatch_splats(cornell: ml.Session) -> None:
+    """Over 65535 maps of 32^2 texels: more rows than one dispatch may have (the splat takes several),
+    and a 256 MiB atlas, over llvmpipe's 128 MiB storage buffers but within its 16384^2 textures (the
+    points go into an image, as large as a texture may be)."""
+    frame = cornell.render("ism", width=4, height=4, vpls=72000, ism_points=64)
+    columns, tile = frame.buffer_info["ism_atlas"]["meta"]["columns"], frame.buffer_info["ism_atlas"]["meta"]["tile"]
+    assert frame.stats["shadow_maps"] > 65535 and (columns * tile) ** 2 * 4 > 128 << 20
+    assert frame.stats["points_splatted"] == frame.stats["shadow_maps"] * 64
+    assert frame.stats["nonfinite"] == 0
+    raw = frame.buffers["ism_atlas_raw"][..., 0]
+    rows = raw.shape[0] // tile
+    tiles = raw.reshape(rows, tile, columns, tile).transpose(0, 2, 1, 3).reshape(rows * columns, tile * tile)
+    assert (tiles > 0).any(axis=1).sum() == frame.stats["shadow_maps"]  # every map got its points, the last too
+
+
 def test_vpls_from_an_rsm() -> None:
     spot = ml.Session(str(SCENES / "cornell-spot.gltf"))
     frame = spot.render("ism", **SIZE, vpl_source="rsm", vpls=256, rsm_res=128)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -120,13 +121,6 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
                                     std::to_string(res) + " need a " + std::to_string(w) + "x" + std::to_string(h) +
                                     " ISM atlas, larger than the device's " +
                                     std::to_string(device.info().max_texture_size) + ": use fewer vpls or a smaller shadow_map_res");
-    GLint max_buffer_bytes = 0;
-    device.run([&] { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); });
-    if (double(w) * h * sizeof(float) > double(max_buffer_bytes))
-        throw std::invalid_argument(std::to_string(tiles) + " VPLs of " + std::to_string(res) + "x" +
-                                    std::to_string(res) + " need a " + std::to_string(w) + "x" + std::to_string(h) +
-                                    " ISM atlas, more than the device's largest storage buffer (" +
-                                    std::to_string(max_buffer_bytes >> 20) + " MiB): use fewer vpls or a smaller shadow_map_res");
     out.raw.assign(size_t(w) * h, kNothing);
     const size_t pool = points.count();
     if (tiles > 0 && pool > 0 && s.points_per_vpl > 0) {
@@ -145,16 +139,18 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
             static Program& program = *new Program(Program::compute("ism_splat.comp"));
             BufferObject point_buffer = make_buffer(pool_xyzw.data(), pool_xyzw.size() * sizeof(float));
             BufferObject caster_buffer = make_buffer(gl_casters.data(), gl_casters.size() * sizeof(GlCaster));
-            BufferObject atlas_buffer = make_buffer(out.raw.data(), out.raw.size() * sizeof(float), true);
+            // the distances' bits in an r32ui image: as large as a texture may be, and atomicMin-able
+            Texture atlas_image = make_texture_2d(GL_R32UI, w, h);
+            const uint32_t nothing = std::bit_cast<uint32_t>(kNothing);
+            glClearTexImage(atlas_image.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, &nothing);
+            glBindImageTexture(0, atlas_image.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
             glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, point_buffer.id());
             glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, caster_buffer.id());
-            glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, atlas_buffer.id());
             program.use();
             glUniform1i(program.uniform("points_per_vpl"), s.points_per_vpl);
             glUniform1i(program.uniform("pool_size"), int(pool));
             glUniform1i(program.uniform("columns"), atlas.columns);
             glUniform1i(program.uniform("resolution"), res);
-            glUniform1i(program.uniform("atlas_width"), w);
             glUniform1f(program.uniform("near_plane"), atlas.near_plane);
             glFinish();
             const auto start = std::chrono::steady_clock::now();
@@ -163,10 +159,12 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
                 glUniform1i(program.uniform("first_vpl"), first);
                 glDispatchCompute(GLuint((s.points_per_vpl + 63) / 64), GLuint(std::min(kMaxGroups, tiles - first)), 1);
             }
-            glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
+            glMemoryBarrier(GL_TEXTURE_UPDATE_BARRIER_BIT);
             glFinish();
             out.splat_ms = ms_since(start);
-            glGetNamedBufferSubData(atlas_buffer.id(), 0, GLsizeiptr(out.raw.size() * sizeof(float)), out.raw.data());
+            glGetTextureImage(atlas_image.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, GLsizei(out.raw.size() * 4),
+                              out.raw.data());  // float bits, read as they are
+            glBindImageTexture(0, 0, 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
             check("splatting the ISM points");
         });
         out.points_splatted = uint64_t(tiles) * uint64_t(s.points_per_vpl);

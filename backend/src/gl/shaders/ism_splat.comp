@@ -13,9 +13,9 @@ struct Caster {
     vec4 origin, t, b, n;
 };
 layout(std430, binding = 2) readonly buffer Casters { Caster casters[]; };
-layout(std430, binding = 3) buffer Atlas { uint atlas[]; };  // float bits, GL order (row 0 at the bottom)
+layout(binding = 0, r32ui) uniform coherent uimage2D atlas;  // float bits; row 0 at the bottom
 
-uniform int points_per_vpl, pool_size, columns, resolution, atlas_width;
+uniform int points_per_vpl, pool_size, columns, resolution;
 uniform int first_vpl;  // of this dispatch (a dispatch has at most 65535 rows)
 uniform float near_plane;
 
@@ -33,5 +33,5 @@ void main() {
     // the texel, kept inside the tile (a point never lands in a neighbour's map)
     const ivec2 texel = ivec2(vpl % columns, vpl / columns) * resolution +
                         clamp(ivec2(floor((film * 0.5 + 0.5) * float(resolution))), ivec2(0), ivec2(resolution - 1));
-    atomicMin(atlas[texel.y * atlas_width + texel.x], floatBitsToUint(distance));
+    imageAtomicMin(atlas, texel, floatBitsToUint(distance));
 }
