@@ -99,20 +99,24 @@ def reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_image_args(parser: argparse.ArgumentParser, set_help: str) -> None:
+    """The size, parameter and output options `render` and `reference` share."""
+    parser.add_argument("--width", type=int)
+    parser.add_argument("--height", type=int)
+    parser.add_argument("--set", type=parse_assignment, action="append", metavar="KEY=VALUE", help=set_help)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--stats", type=Path)
+    parser.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="manylights", description="many-light global illumination renderer")
     commands = parser.add_subparsers(dest="command", required=True)
     r = commands.add_parser("render", help="render a scene to an image")
     r.add_argument("scene", type=Path)
     r.add_argument("--method", required=True)
-    r.add_argument("--width", type=int)
-    r.add_argument("--height", type=int)
-    r.add_argument("--set", type=parse_assignment, action="append", metavar="KEY=VALUE",
-                   help="a method parameter (see `manylights methods`)")
-    r.add_argument("--out", type=Path, required=True)
-    r.add_argument("--stats", type=Path)
+    add_image_args(r, "a method parameter (see `manylights methods`)")
     r.add_argument("--buffers", type=Path)
-    r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
     ref = commands.add_parser("reference", help="a `pt` reference rendered on Ray workers and merged exactly")
     ref.add_argument("scene", type=Path)
     ref.add_argument("--spp", type=int, required=True, help="samples per pixel in all")
@@ -120,13 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     ref.add_argument("--threads-per-worker", type=int, default=1, help="render threads (CPUs) of each worker")
     ref.add_argument("--chunk-spp", type=int, help="samples per job (default: spp / 16, at least 1)")
     ref.add_argument("--ray-address", help="a running Ray cluster (HOST:PORT or auto); default: a local one")
-    ref.add_argument("--width", type=int)
-    ref.add_argument("--height", type=int)
-    ref.add_argument("--set", type=parse_assignment, action="append", metavar="KEY=VALUE",
-                     help="a `pt` parameter (see `manylights methods`)")
-    ref.add_argument("--out", type=Path, required=True)
-    ref.add_argument("--stats", type=Path)
-    ref.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops")
+    add_image_args(ref, "a `pt` parameter (see `manylights methods`)")
     commands.add_parser("scenes", help="list the scenes")
     commands.add_parser("methods", help="print every method's schema as JSON")
     args = parser.parse_args(argv)

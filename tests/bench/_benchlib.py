@@ -230,16 +230,19 @@ def write_curves_csv(curves: list[Curve], path: Path) -> None:
                                  **{k: v for k, v in p.items() if k in keys}})
 
 
-def machine() -> dict[str, Any]:
-    cpu = ""
+def cpu_model(fallback: str = "") -> str:
+    """The CPU's model name from /proc/cpuinfo, or `fallback`."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+                return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return {"cpu": cpu, "cpus": os.cpu_count(), "load_average": list(os.getloadavg())}
+    return fallback
+
+
+def machine() -> dict[str, Any]:
+    return {"cpu": cpu_model(), "cpus": os.cpu_count(), "load_average": list(os.getloadavg())}
 
 
 def finite_or_none(x: Any) -> Any:

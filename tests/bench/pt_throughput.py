@@ -43,6 +43,9 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _benchlib import cpu_model  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
 VARIANT = "llvm_ad_rgb"
 
@@ -436,15 +439,7 @@ def save_image(mi: Any, path: Path, image: np.ndarray) -> list[str]:
 
 
 def machine() -> dict[str, Any]:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+    return {"cpu": cpu_model(platform.processor()), "cores": os.cpu_count(), "python": platform.python_version(),
             "loadavg_1min_at_start": os.getloadavg()[0]}
 
 

@@ -22,6 +22,7 @@
 #include "incremental/vpl_manager.h"
 #include "methods/recipes.h"
 #include "methods/shadow_map_stages.h"
+#include "methods/vpl_stage.h"
 #include "pipeline/scene_stages.h"
 
 namespace ml {
@@ -302,9 +303,7 @@ private:
         Frame frame = Frame::of_image(g.width, g.height, std::move(color));
         frame.add_image("direct", 3, std::move(direct));
         frame.add_image("indirect", 3, images.indirect);
-        frame.add_image("albedo", 3, g.albedo);
-        frame.add_image("normal", 3, g.normal);
-        frame.add_image("depth", 1, g.depth);
+        add_gbuffer_images(frame, g);
         finish_frame(frame, f);
         return frame;
     }
@@ -424,11 +423,8 @@ Schema iir_schema() {
         .number("replace_ratio", 1.0, 0.0, kInfinity,
                 "a moving light trades the worst VPL for the best spot while the spot's empty-circle radius exceeds "
                 "this times the worst's shortest Delaunay edge, and the worst is not new (0: spend the per-frame "
-                "budget; inf: only invalid VPLs are replaced)")
-        .number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
-        .choice("clamp_mode", "distance", clamp_mode_names(),
-                "distance: 1/max(d^2, c^2); geometry: min(G, c); brdf: min(c, BRDF); contribution: one VPL adds at "
-                "most c (luminance) to a pixel; none")
+                "budget; inf: only invalid VPLs are replaced)");
+    add_clamp_params(s)
         .integer("interleave", 1, 1, 64, "n of the n x n interleaved-sampling pattern (1 = every VPL at every pixel)")
         .choice("filter", "geometry", {"none", "box", "geometry"},
                 "after interleaved sampling: no filter, an n x n box, or the geometry-aware n x n filter")

@@ -271,9 +271,7 @@ private:
         frame.add_image("missing_energy", 3, std::move(missing),
                         "the energy clamping removed: unclamped minus clamped gather of the same VPLs, whose mean is "
                         "reference minus clamped (slide \"Effect of clamping\")");
-        frame.add_image("albedo", 3, g.albedo);
-        frame.add_image("normal", 3, g.normal);
-        frame.add_image("depth", 1, g.depth);
+        add_gbuffer_images(frame, g);
         const size_t used = gather_ ? vpls_->vpls.size() : vpls_->first_of_path(paths_done_);
         frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(*vpls_, used, paths));
 
@@ -321,11 +319,7 @@ private:
 
 Schema ir_schema() {
     Schema s = common_schema(8);
-    add_vpl_params(s, 1024, false)
-        .number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
-        .choice("clamp_mode", "distance", clamp_mode_names(),
-                "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
-                "(the lecture); contribution: one VPL adds at most c (luminance) to a pixel; none")
+    add_clamp_params(add_vpl_params(s, 1024, false))
         .boolean("bias_compensation", false,
                  "recover the clamped energy by path tracing the residual (Kollig & Keller 2004)")
         .integer("bias_samples", 16, 1, 4096, "bias compensation: gather rays per camera sample")

@@ -72,10 +72,7 @@ Schema ir_gl_schema() {
     add_vpl_params(s, 256, true);
     add_shadow_map_params(s);
     add_interleave_params(s);
-    s.number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
-        .choice("clamp_mode", "distance", clamp_mode_names(),
-                "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
-                "(the lecture); contribution: one VPL adds at most c (luminance) to a pixel; none")
+    add_clamp_params(s)
         .integer("spp", 16, 1, 1 << 16,
                  "light_vpls = false: samples per pixel of the ray-traced direct light (next-event estimation)");
     return s;

@@ -224,11 +224,8 @@ Schema ism_schema() {
         .integer("ism_vpl", 0, 0, 1 << 22, "the VPL whose points buffer ism_points shows")
         .number("shadow_bias", 0.05, 0.0, 1.0,
                 "depth bias relative to the distance, added to a slope term of one texel (a texel of points holds "
-                "the nearest of them, nearer than its centre's surface: ISMs need more than classic maps)")
-        .number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
-        .choice("clamp_mode", "distance", clamp_mode_names(),
-                "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
-                "(the lecture); contribution: one VPL adds at most c (luminance) to a pixel; none")
+                "the nearest of them, nearer than its centre's surface: ISMs need more than classic maps)");
+    add_clamp_params(s)
         .integer("spp", 4, 1, 1 << 16, "samples per pixel of the ray-traced direct light (next-event estimation)");
     return s;
 }

@@ -12,6 +12,7 @@
 #include "scene/gltf_loader.h"
 #include "methods/recipes.h"
 #include "methods/shadow_map_stages.h"
+#include "methods/vpl_stage.h"
 #include "pipeline/scene_stages.h"
 
 namespace ml {
@@ -114,9 +115,7 @@ public:
                                 "the luminance each added";
             frame.buffers["rsm_pixel_samples"] = std::make_shared<Buffer>(std::move(used));
         }
-        frame.add_image("albedo", 3, gbuffer->albedo);
-        frame.add_image("normal", 3, gbuffer->normal);
-        frame.add_image("depth", 1, gbuffer->depth);
+        add_gbuffer_images(frame, *gbuffer);
         frame.stats["rsm_power_fraction"] = rsm->power_fraction;
         frame.stats["rsm_light"] = light.name;
         // RSM is the view of one light: the scene's other lights (and emissive surfaces) add nothing here

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "gl/raster_hits.h"
+#include "methods/vpl_stage.h"
 #include "scene/pinhole_camera.h"
 
 namespace ml {
@@ -194,9 +195,7 @@ Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherIma
                     "of the VPLs (the structured noise the filter removes)");
     frame.add_image("missing_energy", 3, std::move(missing),
                     "the energy clamping removed: unclamped minus clamped gather of the same VPLs");
-    frame.add_image("albedo", 3, g.albedo);
-    frame.add_image("normal", 3, g.normal);
-    frame.add_image("depth", 1, g.depth);
+    add_gbuffer_images(frame, g);
     frame.buffers["vpls"] = std::make_shared<Buffer>(vpl_points_buffer(vpls, vpls.vpls.size(), vpls.light_paths));
     frame.stats["vpl_count"] = vpls.vpls.size();
     frame.stats["light_paths"] = vpls.light_paths;

@@ -20,6 +20,19 @@ Schema& add_vpl_params(Schema& s, long long default_vpls, bool default_light_vpl
         .integer("rr_depth", 5, 1, 100000, "Russian roulette from this path length on (light paths, residual paths)");
 }
 
+Schema& add_clamp_params(Schema& s) {
+    return s.number("clamp", 0.1, 0.0, kInfinity, "the clamping constant c of clamp_mode")
+        .choice("clamp_mode", "distance", clamp_mode_names(),
+                "distance: 1/max(d^2, c^2) (Mitsuba 0.6); geometry: min(G, c) (pbrt-v2 igi); brdf: min(c, BRDF) "
+                "(the lecture); contribution: one VPL adds at most c (luminance) to a pixel; none");
+}
+
+void add_gbuffer_images(Frame& frame, const GBuffer& g) {
+    frame.add_image("albedo", 3, g.albedo);
+    frame.add_image("normal", 3, g.normal);
+    frame.add_image("depth", 1, g.depth);
+}
+
 Staged<VplSet> vpl_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
                          const Staged<MaterialTable>& materials) {
     const Params& p = job.params;

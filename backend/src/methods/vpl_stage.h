@@ -4,6 +4,7 @@
 // every view reuses it, and the same parameters give the same VPLs (the same stage key) whichever
 // method asks: `ir` and `ir-gl` gather exactly the same VPLs.
 #include "cpu/vpl.h"
+#include "cpu/vpl_gather.h"
 #include "lights/light_sampler.h"
 #include "pipeline/frame.h"
 #include "pipeline/method.h"
@@ -14,6 +15,12 @@ namespace ml {
 
 // vpls, sequence, light_vpls, glossy_vpls, rr_depth (seed and max_depth are common_schema's).
 Schema& add_vpl_params(Schema& schema, long long default_vpls, bool default_light_vpls);
+
+// clamp and clamp_mode (the lecture's "Clamping"), as every VPL gather reads them.
+Schema& add_clamp_params(Schema& schema);
+
+// The G-buffer's albedo, normal and depth images, which every VPL method's frame shows.
+void add_gbuffer_images(Frame& frame, const GBuffer& gbuffer);
 
 Staged<VplSet> vpl_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
                          const Staged<MaterialTable>& materials);
