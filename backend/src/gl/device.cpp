@@ -202,6 +202,7 @@ Device::Device() : thread_(std::make_unique<Thread>()) {
             if (major * 10 + minor < 45)
                 throw Unavailable("the OpenGL context is " + info.version + ", 4.5 core is needed");
             glGetIntegerv(GL_MAX_TEXTURE_SIZE, &info.max_texture_size);
+            glGetIntegerv(GL_MAX_TEXTURE_BUFFER_SIZE, &info.max_texture_buffer_size);
             return info;
         });
     } catch (...) {

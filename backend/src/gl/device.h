@@ -21,6 +21,7 @@ struct DeviceInfo {
     std::string platform;  // "device" or "surfaceless"
     std::string vendor, renderer, version;
     int max_texture_size = 0;
+    int max_texture_buffer_size = 0;  // texels
 };
 
 class Device {

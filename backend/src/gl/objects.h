@@ -65,6 +65,16 @@ inline Texture make_texture_2d(GLenum internal_format, int width, int height) {
     return Texture(id);
 }
 
+// A buffer texture over `buffer` (read by texelFetch on a samplerBuffer): on a CPU driver a
+// texel fetch is a vector gather, while a storage-buffer load at a per-invocation index is a
+// bounds-checked scalar load per lane and component.
+inline Texture make_buffer_texture(GLenum internal_format, GLuint buffer) {
+    GLuint id = 0;
+    glCreateTextures(GL_TEXTURE_BUFFER, 1, &id);
+    glTextureBuffer(id, internal_format, buffer);
+    return Texture(id);
+}
+
 // A framebuffer with one colour attachment and a depth attachment; throws when incomplete.
 Framebuffer make_framebuffer(GLuint color, GLuint depth, const char* what);
 

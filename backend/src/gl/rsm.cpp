@@ -186,6 +186,10 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
         static Program& program = *new Program(Program::compute("rsm_gather.comp"));  // lives with the context
+        const GLint max_texels = Device::get().info().max_texture_buffer_size;
+        if (double(pixels) * 7 > max_texels || double(texels) * 3 > max_texels)
+            throw std::invalid_argument("the RSM gather reads its receivers and texels as buffer textures of at most " +
+                                        std::to_string(max_texels) + " texels: use a lower resolution");
         const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
         BufferObject texel_buffer = make_buffer(texel_data.data(), texel_data.size() * sizeof(float));
         BufferObject pattern_buffer = make_buffer(pattern_data.data(), pattern_data.size() * sizeof(float));
@@ -195,9 +199,14 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         BufferObject trace_buffer = make_buffer(nullptr, trace.size() * sizeof(float), true);
         const std::vector<uint32_t> no_pixels(1 + (k > 1 ? pixels : 0), 0u);  // the count, then the list
         BufferObject recompute_buffer = make_buffer(no_pixels.data(), no_pixels.size() * sizeof(uint32_t), true);
-        const GLuint buffers[] = {0, receiver_buffer, texel_buffer.id(), pattern_buffer.id(), direct_buffer.id(),
-                                  indirect_buffer.id(), low_buffer.id(), trace_buffer.id(), recompute_buffer.id()};
-        for (GLuint b = 1; b < 9; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, b, buffers[b]);
+        const GLuint outputs[] = {direct_buffer.id(), indirect_buffer.id(), low_buffer.id(), trace_buffer.id(),
+                                  recompute_buffer.id()};
+        for (GLuint b = 0; b < 5; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4 + b, outputs[b]);
+        const Texture inputs[] = {make_buffer_texture(GL_RGBA32F, texel_buffer.id()),
+                                  make_buffer_texture(GL_RGBA32F, receiver_buffer),
+                                  make_buffer_texture(GL_RGBA32F, pattern_buffer.id()),
+                                  make_buffer_texture(GL_RGBA32F, low_buffer.id())};
+        for (GLuint unit = 0; unit < 4; ++unit) glBindTextureUnit(unit, inputs[unit].id());
         program.use();
         const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
         const RasterView& v = rsm.view;
@@ -221,12 +230,13 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         set3("eye", s.eye);
         glUniform1f(program.uniform("normal_tolerance"), s.normal_tolerance);
         glUniform1f(program.uniform("depth_tolerance"), s.depth_tolerance);
+        glUniform1i(program.uniform("glossy_receivers"), !g.glossy.empty());
         const auto dispatch = [&](int mode, int w, int h) {
             glUniform1i(program.uniform("mode"), mode);
             if (w > 0 && h > 0) glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1);
-            glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+            glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT);
         };
-        dispatch(0, g.width, g.height);
+        if (k == 1) dispatch(0, g.width, g.height);
         if (k > 1) {
             dispatch(1, grid_w, grid_h);
             dispatch(2, g.width, g.height);
@@ -237,6 +247,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
             if (count > 0) glDispatchCompute(GLuint((count + 63) / 64), 1, 1);
             glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
         }
+        if (s.trace_pixel >= 0) dispatch(4, 1, 1);
         glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
         glGetNamedBufferSubData(direct_buffer.id(), 0, GLsizeiptr(direct.size() * 4), direct.data());
         glGetNamedBufferSubData(indirect_buffer.id(), 0, GLsizeiptr(indirect.size() * 4), indirect.data());

@@ -3,29 +3,29 @@
 // from RSM texels p around x's projection s into the map, sampled by a fixed polar pattern,
 //   E(x) = sum_p  Phi_p max(0, n_p.(x - x_p)) max(0, n.(x_p - x)) / |x - x_p|^4 / pi
 // (the paper folds the 1/pi of a diffuse emitter into Phi_p), with no visibility between p and x.
-// Modes: 0 direct light (the RSM's depths as the light's shadow map), and the indirect light at every
-// pixel when not subsampling; 1 the indirect light at every k-th pixel (the low-resolution grid);
-// 2 every pixel from the four grid pixels around it where their normals and depths agree, else put on
-// the list of pixels to compute anew; 3 those, one invocation each (gl/rsm.h). The list keeps the
-// few recomputed pixels from holding up whole SIMD groups of interpolated ones, which a CPU driver
-// would otherwise run through the 400 samples with them.
+// Modes: 0 every pixel's direct and indirect light (no subsampling); 1 the indirect light at every
+// k-th pixel (the low-resolution grid); 2 every pixel's direct light, and its indirect light from the
+// four grid pixels around it where their normals and depths agree, else the pixel goes on the list
+// of pixels to compute anew; 3 those, one invocation each (gl/rsm.h); 4 the traced pixel's samples.
+// The list keeps the few recomputed pixels from holding up whole SIMD groups of interpolated ones,
+// which a CPU driver would otherwise run through the 400 samples with them.
+// Everything read per pixel or per sample is a buffer texture: on a CPU driver (llvmpipe) a texel
+// fetch is a vector gather, where a storage-buffer load at a per-invocation index is a bounds-checked
+// scalar load per lane and component (3x slower here). Storage buffers are only written.
 #include "vpl_common.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
-struct RsmTexel {
-    vec4 position;  // w: 1 where a surface is
-    vec4 normal;    // w: distance from the light (orthographic: along its direction)
-    vec4 flux;
-};
+layout(binding = 0) uniform samplerBuffer rsm_texels;       // per RSM texel: position (w: 1 where a surface
+                                                            // is), normal (w: distance from the light), flux
+layout(binding = 1) uniform samplerBuffer receiver_texels;  // vpl_common's Receiver: seven texels each
+layout(binding = 2) uniform samplerBuffer pattern;          // dx, dy (map widths), weight
+layout(binding = 3) uniform samplerBuffer low;              // the grid (mode 1's output); w: 1 where valid
 
-layout(std430, binding = 1) readonly buffer Receivers { Receiver receivers[]; };
-layout(std430, binding = 2) readonly buffer Texels { RsmTexel texels[]; };
-layout(std430, binding = 3) readonly buffer Pattern { vec4 pattern[]; };  // dx, dy (map widths), weight
-layout(std430, binding = 4) buffer Direct { vec4 direct_out[]; };
-layout(std430, binding = 5) buffer Indirect { vec4 indirect_out[]; };  // w: 1 where recomputed
-layout(std430, binding = 6) buffer Low { vec4 low[]; };               // the grid; w: 1 where valid
-layout(std430, binding = 7) buffer Trace { vec4 trace[]; };           // the traced pixel's samples
+layout(std430, binding = 4) writeonly buffer Direct { vec4 direct_out[]; };
+layout(std430, binding = 5) writeonly buffer Indirect { vec4 indirect_out[]; };  // w: 1 where recomputed
+layout(std430, binding = 6) writeonly buffer Low { vec4 low_out[]; };
+layout(std430, binding = 7) writeonly buffer Trace { vec4 trace[]; };  // the traced pixel's samples
 layout(std430, binding = 8) buffer Recompute { uint recompute_count; uint recompute[]; };
 
 uniform int mode;
@@ -45,6 +45,19 @@ uniform float shadow_bias;
 uniform float texel_angle;     // perspective: the angle one texel spans at the centre
 uniform vec3 eye;
 uniform float normal_tolerance, depth_tolerance;
+uniform bool glossy_receivers;  // any receiver with a glossy lobe: else the loop leaves the lobe out
+
+Receiver receiver(int i) {  // the fields a caller leaves unread are never fetched
+    Receiver r;
+    r.position = texelFetch(receiver_texels, 7 * i);
+    r.ng = texelFetch(receiver_texels, 7 * i + 1);
+    r.ns = texelFetch(receiver_texels, 7 * i + 2);
+    r.diffuse = texelFetch(receiver_texels, 7 * i + 3);
+    r.specular = texelFetch(receiver_texels, 7 * i + 4);
+    r.wo = texelFetch(receiver_texels, 7 * i + 5);
+    r.weight = texelFetch(receiver_texels, 7 * i + 6);
+    return r;
+}
 
 // x's position in the map in texels (row 0 at the top), and whether it is in front of the light.
 bool project(vec3 x, out vec2 uv) {
@@ -68,47 +81,87 @@ vec3 direct_light(Receiver r) {
     const vec3 wi = orthographic ? -light_forward : -normalize(d);  // towards the light
     const float cos_x = dot(wi, r.ns.xyz);
     if (!(cos_x > 0.0) || !(dot(wi, r.ng.xyz) > 0.0)) return vec3(0.0);
-    const RsmTexel t = texels[int(uv.y) * resolution + int(uv.x)];
+    const int texel = int(uv.y) * resolution + int(uv.x);
+    const bool surface = texelFetch(rsm_texels, 3 * texel).w > 0.0;
+    const float stored = texelFetch(rsm_texels, 3 * texel + 1).w;
     const float distance = orthographic ? dot(d, light_forward) : length(d);
     const float cos_n = max(abs(dot(wi, r.ng.xyz)), 0.05);
     const float slope = texel_angle * sqrt(1.0 - cos_n * cos_n) / cos_n;
-    if (t.position.w > 0.0 && distance > t.normal.w + distance * (shadow_bias + slope)) return vec3(0.0);
+    if (surface && distance > stored + distance * (shadow_bias + slope)) return vec3(0.0);
     vec3 radiance = brdf_towards(r, wi) * light_intensity * cos_x;
     if (!orthographic) radiance *= spot_profile(light_profile, dot(normalize(d), light_forward)) / dot(d, d);
     return radiance;
 }
 
-vec3 indirect_light(Receiver r, bool traced) {
-    // The pattern's centre: x's projection. The paper leaves points outside the light's view undefined;
-    // they take the nearest point of the map (behind the light: its centre), so that a pattern of radius
-    // sqrt(2) map widths covers the whole map from any pixel and the sum converges to all texels' sum.
+// The pattern's centre for x: its projection. The paper leaves points outside the light's view
+// undefined; they take the nearest point of the map (behind the light: its centre), so that a pattern
+// of radius sqrt(2) map widths covers the whole map from any pixel and the sum converges to all
+// texels' sum.
+vec2 pattern_centre(vec3 x) {
     vec2 s;
-    if (!project(r.position.xyz, s)) s = vec2(0.5 * float(resolution));
-    s = clamp(s, vec2(0.0), vec2(float(resolution)));
-    const vec3 x = r.position.xyz;
-    vec3 sum = vec3(0.0);
+    if (!project(x, s)) s = vec2(0.5 * float(resolution));
+    return clamp(s, vec2(0.0), vec2(float(resolution)));
+}
+
+// Sample i of the pattern around s for receiver r: the texel's flux times the geometry term and the
+// sample's weight, Phi_p cos_p cos_x / d^4 w_i (zero off the map, behind either surface, or where the
+// term overflows: x on the texel itself), at texel uv towards wi. Without branches: a CPU driver runs
+// both sides of a branch that is not the same for all its lanes. Empty texels have zero flux.
+vec3 sample_irradiance(Receiver r, vec2 s, int i, out vec2 uv, out vec3 wi) {
+    const vec4 p = texelFetch(pattern, i);
+    uv = s + p.xy * float(resolution);
+    const bool inside = all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(resolution)));
+    const int texel = inside ? int(uv.y) * resolution + int(uv.x) : 0;
+    const vec3 to_p = texelFetch(rsm_texels, 3 * texel).xyz - r.position.xyz;
+    const float d2 = dot(to_p, to_p);
+    const float cos_p = -dot(texelFetch(rsm_texels, 3 * texel + 1).xyz, to_p);  // n_p.(x - x_p)
+    const float cos_x = dot(r.ns.xyz, to_p);
+    float g = cos_p * cos_x / (d2 * d2) * p.z;
+    g = inside && cos_p > 0.0 && cos_x > 0.0 && dot(r.ng.xyz, to_p) > 0.0 && !isinf(g) && !isnan(g) ? g : 0.0;
+    wi = to_p * inversesqrt(d2);
+    return texelFetch(rsm_texels, 3 * texel + 2).rgb * (g * kInvPi * pattern_scale);
+}
+
+// The glossy lobe of a receiver's BRDF towards wi, ks (n + 2) / (2 pi) cos^n(alpha) (vpl_common's
+// phong_brdf without its diffuse term); none for a diffuse receiver.
+vec3 glossy_lobe(Receiver r, vec3 wi) {
+    if (r.ng.w < 0.0) return vec3(0.0);
+    return r.specular.rgb * ((r.ng.w + 2.0) * phong_cos_pow(r.ns.xyz, r.wo.xyz, wi, r.ng.w) * kInvTwoPi);
+}
+
+// The reflected indirect light: the diffuse term times the summed irradiance, plus the glossy lobe
+// per sample where any receiver has one. A glossy receiver seen from below its shading normal
+// reflects nothing (vpl_common's phong_brdf).
+vec3 indirect_light(Receiver r) {
+    if (r.ng.w >= 0.0 && !(dot(r.ns.xyz, r.wo.xyz) > 0.0)) return vec3(0.0);
+    const vec2 s = pattern_centre(r.position.xyz);
+    vec3 irradiance = vec3(0.0), lobe = vec3(0.0);
     for (int i = 0; i < pattern_count; ++i) {
-        const vec4 sample_i = pattern[i];
-        const vec2 uv = s + sample_i.xy * float(resolution);
-        float contribution = 0.0;
-        if (all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(resolution)))) {
-            const RsmTexel t = texels[int(uv.y) * resolution + int(uv.x)];
-            const vec3 to_p = t.position.xyz - x;
-            const float d2 = dot(to_p, to_p);
-            const float cos_p = -dot(t.normal.xyz, to_p);  // n_p.(x - x_p)
-            const float cos_x = dot(r.ns.xyz, to_p);
-            if (t.position.w > 0.0 && cos_p > 0.0 && cos_x > 0.0 && dot(r.ng.xyz, to_p) > 0.0 && d2 > 0.0) {
-                const vec3 e = t.flux.rgb * (cos_p * cos_x / (d2 * d2) * kInvPi * sample_i.z * pattern_scale);
-                const vec3 c = brdf_towards(r, to_p / sqrt(d2)) * e;
-                if (!any(isnan(c)) && !any(isinf(c))) {
-                    sum += c;
-                    contribution = luminance(c);
-                }
-            }
-        }
-        if (traced) trace[i] = vec4(uv, sample_i.z, contribution);
+        vec2 uv;
+        vec3 wi;
+        const vec3 e = sample_irradiance(r, s, i, uv, wi);
+        irradiance += e;
+        if (glossy_receivers) lobe += e * glossy_lobe(r, wi);
     }
-    return sum;
+    const vec3 sum = r.diffuse.rgb * irradiance + lobe;
+    return any(isnan(sum)) || any(isinf(sum)) ? vec3(0.0) : sum;
+}
+
+// The traced pixel's samples: where each fell, its weight, and the luminance it adds.
+void trace_samples(Receiver r) {
+    if (!(r.position.w > 0.0)) {  // no surface: no samples
+        for (int i = 0; i < pattern_count; ++i) trace[i] = vec4(0.0);
+        return;
+    }
+    const bool reflects = r.ng.w < 0.0 || dot(r.ns.xyz, r.wo.xyz) > 0.0;
+    const vec2 s = pattern_centre(r.position.xyz);
+    for (int i = 0; i < pattern_count; ++i) {
+        vec2 uv;
+        vec3 wi;
+        const vec3 e = sample_irradiance(r, s, i, uv, wi);
+        const float c = reflects ? luminance(e * (r.diffuse.rgb + glossy_lobe(r, wi))) : 0.0;
+        trace[i] = vec4(uv, texelFetch(pattern, i).z, isnan(c) || isinf(c) ? 0.0 : c);
+    }
 }
 
 // A grid pixel may stand for this one when it lies on the same surface: normals within the
@@ -122,11 +175,15 @@ bool agrees(Receiver r, Receiver s) {
 }
 
 void main() {
+    if (mode == 4) {  // one invocation
+        if (gl_GlobalInvocationID.x == 0u && gl_GlobalInvocationID.y == 0u) trace_samples(receiver(trace_pixel));
+        return;
+    }
     if (mode == 3) {  // the list of mode 2, 64 per workgroup
         const uint slot = gl_WorkGroupID.x * 64u + gl_LocalInvocationIndex;
         if (slot >= recompute_count) return;
         const int i = int(recompute[slot]);
-        indirect_out[i] = vec4(indirect_light(receivers[i], i == trace_pixel), 1.0);
+        indirect_out[i] = vec4(indirect_light(receiver(i)), 1.0);
         return;
     }
     const ivec2 q = ivec2(gl_GlobalInvocationID.xy);
@@ -134,21 +191,21 @@ void main() {
         const ivec2 px = q * subsample;
         const ivec2 grid = (size + subsample - 1) / subsample;
         if (q.x >= grid.x || q.y >= grid.y) return;
-        const Receiver r = receivers[px.y * size.x + px.x];
-        low[q.y * grid.x + q.x] = r.position.w > 0.0 ? vec4(indirect_light(r, false), 1.0) : vec4(0.0);
+        const Receiver r = receiver(px.y * size.x + px.x);
+        low_out[q.y * grid.x + q.x] = r.position.w > 0.0 ? vec4(indirect_light(r), 1.0) : vec4(0.0);
         return;
     }
     if (q.x >= size.x || q.y >= size.y) return;
     const int i = q.y * size.x + q.x;
-    const Receiver r = receivers[i];
+    const Receiver r = receiver(i);
     if (!(r.position.w > 0.0)) {
-        if (mode == 0) direct_out[i] = vec4(0.0);
+        direct_out[i] = vec4(0.0);
         indirect_out[i] = vec4(0.0);
         return;
     }
+    direct_out[i] = vec4(direct_light(r), 0.0);
     if (mode == 0) {
-        direct_out[i] = vec4(direct_light(r), 0.0);
-        if (subsample <= 1) indirect_out[i] = vec4(indirect_light(r, i == trace_pixel), 1.0);
+        indirect_out[i] = vec4(indirect_light(r), 1.0);
         return;
     }
     // mode 2: interpolate the grid where it agrees with this pixel, else recompute
@@ -163,15 +220,14 @@ void main() {
         const ivec2 px = g * subsample;
         if (g.x >= grid.x || g.y >= grid.y || px.x >= size.x || px.y >= size.y) continue;
         const float w = ((k & 1) == 1 ? f.x : 1.0 - f.x) * ((k >> 1) == 1 ? f.y : 1.0 - f.y);
-        const vec4 sample_g = low[g.y * grid.x + g.x];
-        if (sample_g.w <= 0.0 || !agrees(r, receivers[px.y * size.x + px.x])) continue;
+        const vec4 sample_g = texelFetch(low, g.y * grid.x + g.x);
+        if (sample_g.w <= 0.0 || !agrees(r, receiver(px.y * size.x + px.x))) continue;
         ++suitable;
         if (w <= 0.0) continue;
         sum += w * sample_g.rgb;
         weight += w;
     }
-    const bool traced = i == trace_pixel;
-    if (suitable >= 3 && weight > 0.0 && !traced) {
+    if (suitable >= 3 && weight > 0.0 && i != trace_pixel) {
         indirect_out[i] = vec4(sum / weight, 0.0);
     } else {
         recompute[atomicAdd(recompute_count, 1u)] = uint(i);
