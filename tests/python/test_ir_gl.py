@@ -197,6 +197,20 @@ def test_a_camera_move_reuses_vpls_and_shadow_maps_and_a_clamp_change_only_the_g
     assert refiltered["gather"] == "reused" and refiltered["filter"] == "ran"
 
 
+def test_a_filter_of_a_cached_gather_filters_that_gather(cornell: ml.Session) -> None:
+    """The filter reads the gather's sums where the gather left them on the device. A gather from the
+    cache is no longer there once another gather ran: its own sums go up instead, and the filtered
+    image is the same as a fresh session's."""
+    params = {**SIZE, **SAME_VPLS, "vpls": 64, "seed": 5, "interleave": 2, "filter": "geometry"}
+    cornell.render("ir-gl", **params)
+    cornell.render("ir-gl", **{**params, "clamp": 0.02})  # another gather takes the device
+    from_cache = cornell.render("ir-gl", **{**params, "filter": "box"})
+    assert stage_status(from_cache)["gather"] == "reused" and stage_status(from_cache)["filter"] == "ran"
+    fresh = ml.Session(str(SCENES / "cornell-box.gltf")).render("ir-gl", **{**params, "filter": "box"})
+    assert np.array_equal(indirect(from_cache), indirect(fresh))
+    assert not np.array_equal(indirect(from_cache), from_cache.buffers["indirect_unfiltered"])
+
+
 def test_each_gather_reads_the_receivers_of_its_own_view(cornell: ml.Session) -> None:
     """The receivers stay on the device under their G-buffer's key. A camera move brings new ones; a
     clamp change back in the first view (its G-buffer from the cache) brings the first view's back.

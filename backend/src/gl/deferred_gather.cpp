@@ -216,6 +216,17 @@ const ResidentAtlas& resident_atlas(const ShadowMapAtlas& atlas, GLint max_buffe
     return r;
 }
 
+// The last gather's sums stay on the device for the filter that follows it (GatherImages::serial).
+struct ResidentSums {
+    uint64_t serial = 0;
+    BufferObject buffer;
+};
+
+ResidentSums& resident_sums() {
+    static ResidentSums& r = *new ResidentSums();  // lives with the context
+    return r;
+}
+
 // The gather's Sums (four vec4s per pixel: shared_direct, direct, clamped, unclamped) as the four images.
 void unpack_sums(const std::vector<float>& sums, GatherImages& g) {
     const size_t pixels = size_t(g.width) * g.height;
@@ -254,11 +265,14 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
         BufferObject vpl_buffer = make_buffer(vpls.data(), vpls.size() * sizeof(GlVpl));
         BufferObject map_buffer = make_buffer(maps.data(), maps.size() * sizeof(GlMap));
-        BufferObject sum_buffer = make_buffer(nullptr, sums.size() * sizeof(float), true);
+        ResidentSums& resident_out = resident_sums();
+        resident_out.serial = 0;
+        resident_out.buffer = make_buffer(nullptr, sums.size() * sizeof(float), true);
+        const GLuint sum_buffer = resident_out.buffer.id();
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer);
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, vpl_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, map_buffer.id());
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
+        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer);
         const Programs& programs_ = programs();
         const ResidentAtlas& resident = resident_atlas(atlas, programs_.max_buffer_bytes);
         if (resident.in_buffer) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, resident.buffer.id());
@@ -282,38 +296,45 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         const GLuint gx = GLuint(((g.width + n - 1) / n + 7) / 8), gy = GLuint(((g.height + n - 1) / n + 7) / 8);
         if (pixels > 0) glDispatchCompute(gx, gy, GLuint(n * n));
         glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
-        glGetNamedBufferSubData(sum_buffer.id(), 0, GLsizeiptr(sums.size() * sizeof(float)), sums.data());
+        glGetNamedBufferSubData(sum_buffer, 0, GLsizeiptr(sums.size() * sizeof(float)), sums.data());
         check("the deferred gather");
+        static uint64_t serials = 0;
+        out.serial = resident_out.serial = ++serials;
     });
     out.ms = ms_since(start);
     unpack_sums(sums, out);
     return out;
 }
 
-GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const FilterSettings& s, vec3 eye) {
-    GatherImages out = raw;
-    if (s.filter == Filter::none || s.interleave <= 1) return out;
+GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const FilterSettings& s, vec3 eye,
+                                uint64_t gbuffer_key) {
+    if (s.filter == Filter::none || s.interleave <= 1) return raw;
     if (g.spp != 1) throw std::invalid_argument("the GL filter takes a G-buffer of one sample per pixel");
     const size_t pixels = size_t(g.width) * g.height;
-    std::vector<float> keys(4 * pixels), sums(12 * pixels), filtered(12 * pixels);
-    const std::vector<float>* images[3] = {&raw.direct, &raw.clamped, &raw.unclamped};
-    for (size_t i = 0; i < pixels; ++i) {
-        const Receiver& r = g.receivers[i];
-        const vec3 n = r.ns;
-        keys[4 * i + 0] = n.x;
-        keys[4 * i + 1] = n.y;
-        keys[4 * i + 2] = n.z;
-        keys[4 * i + 3] = r.segments > 0 ? glm::length(r.position - eye) : -1.0f;
-        for (int c = 0; c < 3; ++c)
-            for (int k = 0; k < 3; ++k) sums[(3 * i + c) * 4 + k] = (*images[c])[3 * i + k];
-    }
+    GatherImages out;
+    out.width = g.width;
+    out.height = g.height;
+    out.pairs = raw.pairs;
+    out.shared_direct = raw.shared_direct;  // the lights' own VPLs are not interleaved
+    std::vector<float> filtered(12 * pixels);
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        BufferObject key_buffer = make_buffer(keys.data(), keys.size() * sizeof(float));
-        BufferObject sum_buffer = make_buffer(sums.data(), sums.size() * sizeof(float));
+        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
+        const ResidentSums& resident = resident_sums();
+        BufferObject uploaded;  // the sums of a gather no longer on the device (one from the cache)
+        if (raw.serial == 0 || resident.serial != raw.serial) {
+            std::vector<float> sums(16 * pixels, 0.0f);
+            const std::vector<float>* images[4] = {&raw.shared_direct, &raw.direct, &raw.clamped, &raw.unclamped};
+            for (size_t i = 0; i < pixels; ++i)
+                for (int c = 0; c < 4; ++c)
+                    for (int k = 0; k < 3; ++k) sums[(4 * i + c) * 4 + k] = (*images[c])[3 * i + k];
+            uploaded = make_buffer(sums.data(), sums.size() * sizeof(float));
+        }
+        const Texture receiver_texture = make_buffer_texture(GL_RGBA32F, receiver_buffer);
+        const Texture sum_texture = make_buffer_texture(GL_RGBA32F, uploaded ? uploaded.id() : resident.buffer.id());
         BufferObject filtered_buffer = make_buffer(nullptr, filtered.size() * sizeof(float), true);
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, key_buffer.id());
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer.id());
+        glBindTextureUnit(0, sum_texture.id());
+        glBindTextureUnit(1, receiver_texture.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, filtered_buffer.id());
         const Program& f = programs().filter;
         f.use();
@@ -322,6 +343,7 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
         glUniform1i(f.uniform("mode"), int(s.filter));
         glUniform1f(f.uniform("depth_tolerance"), s.depth_tolerance);
         glUniform1f(f.uniform("normal_tolerance"), s.normal_tolerance);
+        glUniform3f(f.uniform("eye"), eye.x, eye.y, eye.z);
         if (pixels > 0) glDispatchCompute(GLuint((g.width + 7) / 8), GLuint((g.height + 7) / 8), 1);
         glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
         glGetNamedBufferSubData(filtered_buffer.id(), 0, GLsizeiptr(filtered.size() * sizeof(float)),
@@ -330,10 +352,11 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
     });
     out.ms = ms_since(start);
     std::vector<float>* outputs[3] = {&out.direct, &out.clamped, &out.unclamped};
+    for (int c = 0; c < 3; ++c) outputs[c]->resize(pixels * 3);
     for (size_t i = 0; i < pixels; ++i)
         for (int c = 0; c < 3; ++c)
             for (int k = 0; k < 3; ++k) (*outputs[c])[3 * i + k] = filtered[(3 * i + c) * 4 + k];
-    return out;  // shared_direct as it was: the lights' own VPLs are not interleaved
+    return out;
 }
 
 }  // namespace ml::gl

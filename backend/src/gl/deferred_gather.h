@@ -44,6 +44,7 @@ struct GatherImages {
     std::vector<float> clamped, unclamped;    // bounce >= 1
     uint64_t pairs = 0;  // VPL-pixel pairs considered
     double ms = 0.0;     // on the device, transfers included
+    uint64_t serial = 0; // names the gather's sums while they stay on the device for the filter (0: never)
 
     size_t bytes() const { return 4 * shared_direct.size() * sizeof(float); }
 };
@@ -62,7 +63,9 @@ struct FilterSettings {
 };
 
 // The interleaved images (direct, clamped, unclamped) filtered; shared_direct is kept as it is.
+// The last gather's sums are still on the device when `raw` is that gather (its serial), and the
+// receivers under `gbuffer_key` (resident_receivers): then nothing is uploaded.
 GatherImages filter_interleaved(const GBuffer& gbuffer, const GatherImages& raw, const FilterSettings& settings,
-                                vec3 eye);
+                                vec3 eye, uint64_t gbuffer_key = 0);
 
 }  // namespace ml::gl

@@ -159,7 +159,7 @@ Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbu
         s.depth_tolerance = static_cast<float>(p.number("depth_tolerance"));
         s.normal_tolerance = static_cast<float>(p.number("normal_tolerance"));
         const PinholeCamera camera(job.camera, job.width(), job.height());
-        gl::GatherImages f = gl::filter_interleaved(*gbuffer, *gathered, s, camera.eye());
+        gl::GatherImages f = gl::filter_interleaved(*gbuffer, *gathered, s, camera.eye(), gbuffer.key);
         log.counts["gl_ms"] = f.ms;
         log.bytes = f.bytes();
         return f;

@@ -9,16 +9,15 @@
 // of pixels to compute anew; 3 those, one invocation each (gl/rsm.h); 4 the traced pixel's samples.
 // The list keeps the few recomputed pixels from holding up whole SIMD groups of interpolated ones,
 // which a CPU driver would otherwise run through the 400 samples with them.
-// Everything read per pixel or per sample is a buffer texture: on a CPU driver (llvmpipe) a texel
-// fetch is a vector gather, where a storage-buffer load at a per-invocation index is a bounds-checked
-// scalar load per lane and component (3x slower here). Storage buffers are only written.
+// Everything read per pixel or per sample is a buffer texture (receiver_texels.glsl says why; the
+// sample loop ran 1.6x faster so); storage buffers are only written.
 #include "vpl_common.glsl"
+#include "receiver_texels.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(binding = 0) uniform samplerBuffer rsm_texels;       // per RSM texel: position (w: 1 where a surface
                                                             // is), normal (w: distance from the light), flux
-layout(binding = 1) uniform samplerBuffer receiver_texels;  // vpl_common's Receiver: seven texels each
 layout(binding = 2) uniform samplerBuffer pattern;          // dx, dy (map widths), weight
 layout(binding = 3) uniform samplerBuffer low;              // the grid (mode 1's output); w: 1 where valid
 
@@ -47,17 +46,6 @@ uniform vec3 eye;
 uniform float normal_tolerance, depth_tolerance;
 uniform bool glossy_receivers;  // any receiver with a glossy lobe: else the loop leaves the lobe out
 
-Receiver receiver(int i) {  // the fields a caller leaves unread are never fetched
-    Receiver r;
-    r.position = texelFetch(receiver_texels, 7 * i);
-    r.ng = texelFetch(receiver_texels, 7 * i + 1);
-    r.ns = texelFetch(receiver_texels, 7 * i + 2);
-    r.diffuse = texelFetch(receiver_texels, 7 * i + 3);
-    r.specular = texelFetch(receiver_texels, 7 * i + 4);
-    r.wo = texelFetch(receiver_texels, 7 * i + 5);
-    r.weight = texelFetch(receiver_texels, 7 * i + 6);
-    return r;
-}
 
 // x's position in the map in texels (row 0 at the top), and whether it is in front of the light.
 bool project(vec3 x, out vec2 uv) {
