@@ -262,17 +262,19 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
     std::vector<float> sums(pixels * 16);
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
+        const Texture receiver_texture = receiver_texels(g, gbuffer_key);
         BufferObject vpl_buffer = make_buffer(vpls.data(), vpls.size() * sizeof(GlVpl));
         BufferObject map_buffer = make_buffer(maps.data(), maps.size() * sizeof(GlMap));
         ResidentSums& resident_out = resident_sums();
         resident_out.serial = 0;
         resident_out.buffer = make_buffer(nullptr, sums.size() * sizeof(float), true);
         const GLuint sum_buffer = resident_out.buffer.id();
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, receiver_buffer);
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, vpl_buffer.id());
-        glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, map_buffer.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, sum_buffer);
+        const Texture vpl_texture = texel_view(vpl_buffer.id(), vpls.size() * 7, "the VPLs (7 each)");
+        const Texture map_texture = texel_view(map_buffer.id(), maps.size() * 4, "the shadow maps' frames (4 each)");
+        glBindTextureUnit(1, receiver_texture.id());
+        glBindTextureUnit(2, vpl_texture.id());
+        glBindTextureUnit(3, map_texture.id());
         const Programs& programs_ = programs();
         const ResidentAtlas& resident = resident_atlas(atlas, programs_.max_buffer_bytes);
         if (resident.in_buffer) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, resident.buffer.id());
@@ -319,7 +321,7 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
     std::vector<float> filtered(12 * pixels);
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
+        const Texture receiver_texture = receiver_texels(g, gbuffer_key);
         const ResidentSums& resident = resident_sums();
         BufferObject uploaded;  // the sums of a gather no longer on the device (one from the cache)
         if (raw.serial == 0 || resident.serial != raw.serial) {
@@ -330,8 +332,8 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
                     for (int k = 0; k < 3; ++k) sums[(4 * i + c) * 4 + k] = (*images[c])[3 * i + k];
             uploaded = make_buffer(sums.data(), sums.size() * sizeof(float));
         }
-        const Texture receiver_texture = make_buffer_texture(GL_RGBA32F, receiver_buffer);
-        const Texture sum_texture = make_buffer_texture(GL_RGBA32F, uploaded ? uploaded.id() : resident.buffer.id());
+        const Texture sum_texture = texel_view(uploaded ? uploaded.id() : resident.buffer.id(), 4 * pixels,
+                                               "the gather's sums (4 per pixel)");
         BufferObject filtered_buffer = make_buffer(nullptr, filtered.size() * sizeof(float), true);
         glBindTextureUnit(0, sum_texture.id());
         glBindTextureUnit(1, receiver_texture.id());

@@ -65,9 +65,8 @@ inline Texture make_texture_2d(GLenum internal_format, int width, int height) {
     return Texture(id);
 }
 
-// A buffer texture over `buffer` (read by texelFetch on a samplerBuffer): on a CPU driver a
-// texel fetch is a vector gather, while a storage-buffer load at a per-invocation index is a
-// bounds-checked scalar load per lane and component.
+// A buffer texture over `buffer`, read by texelFetch on a samplerBuffer (gl/receivers.h texel_view
+// checks its size).
 inline Texture make_buffer_texture(GLenum internal_format, GLuint buffer) {
     GLuint id = 0;
     glCreateTextures(GL_TEXTURE_BUFFER, 1, &id);

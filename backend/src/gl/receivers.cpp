@@ -1,7 +1,10 @@
 #include "gl/receivers.h"
 
+#include <algorithm>
 #include <stdexcept>
+#include <string>
 
+#include "gl/device.h"
 #include "gl/objects.h"
 
 namespace ml::gl {
@@ -47,6 +50,29 @@ GLuint resident_receivers(const GBuffer& g, uint64_t key) {
         resident.count = g.receivers.size();
     }
     return resident.buffer.id();
+}
+
+namespace {
+
+void check_texels(size_t texels, const char* what) {
+    const size_t most = size_t(std::max(0, Device::get().info().max_texture_buffer_size));
+    if (texels > most)
+        throw std::invalid_argument(std::string(what) + " need " + std::to_string(texels) +
+                                    " texels, more than the device's " + std::to_string(most) +
+                                    " in a buffer texture: use a lower resolution");
+}
+
+}  // namespace
+
+Texture texel_view(GLuint buffer, size_t texels, const char* what) {
+    check_texels(texels, what);
+    return make_buffer_texture(GL_RGBA32F, buffer);
+}
+
+Texture receiver_texels(const GBuffer& g, uint64_t key) {
+    const char* what = "the receivers (7 per pixel)";
+    check_texels(g.receivers.size() * 7, what);
+    return texel_view(resident_receivers(g, key), g.receivers.size() * 7, what);
 }
 
 }  // namespace ml::gl

@@ -6,6 +6,7 @@
 
 #include "cpu/vpl_gather.h"
 #include "gl/gl.h"
+#include "gl/objects.h"
 
 namespace ml::gl {
 
@@ -19,6 +20,13 @@ std::vector<GlReceiver> pack_receivers(const GBuffer& gbuffer);
 // stays resident under `key` (its stage key: the same key, the same receivers), so gathering it again
 // (a new clamp, an iir frame under a still camera) packs and uploads nothing. Key 0 is never kept.
 GLuint resident_receivers(const GBuffer& gbuffer, uint64_t key);
+
+// Buffer textures, which the shaders read (shaders/receiver_texels.glsl says why): `texels`
+// RGBA32F texels of `buffer`, or std::invalid_argument naming `what` where the device allows fewer.
+Texture texel_view(GLuint buffer, size_t texels, const char* what);
+
+// The resident receivers as such a texture (seven texels each); checks the size before uploading.
+Texture receiver_texels(const GBuffer& gbuffer, uint64_t key);
 
 inline void put(float (&dst)[4], vec3 v, float w = 0.0f) {
     dst[0] = v.x;

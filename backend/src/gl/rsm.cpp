@@ -186,11 +186,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
         static Program& program = *new Program(Program::compute("rsm_gather.comp"));  // lives with the context
-        const GLint max_texels = Device::get().info().max_texture_buffer_size;
-        if (double(pixels) * 7 > max_texels || double(texels) * 3 > max_texels)
-            throw std::invalid_argument("the RSM gather reads its receivers and texels as buffer textures of at most " +
-                                        std::to_string(max_texels) + " texels: use a lower resolution");
-        const GLuint receiver_buffer = resident_receivers(g, gbuffer_key);
+        const Texture receiver_texture = receiver_texels(g, gbuffer_key);
         BufferObject texel_buffer = make_buffer(texel_data.data(), texel_data.size() * sizeof(float));
         BufferObject pattern_buffer = make_buffer(pattern_data.data(), pattern_data.size() * sizeof(float));
         BufferObject direct_buffer = make_buffer(nullptr, direct.size() * sizeof(float), true);
@@ -202,11 +198,13 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         const GLuint outputs[] = {direct_buffer.id(), indirect_buffer.id(), low_buffer.id(), trace_buffer.id(),
                                   recompute_buffer.id()};
         for (GLuint b = 0; b < 5; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4 + b, outputs[b]);
-        const Texture inputs[] = {make_buffer_texture(GL_RGBA32F, texel_buffer.id()),
-                                  make_buffer_texture(GL_RGBA32F, receiver_buffer),
-                                  make_buffer_texture(GL_RGBA32F, pattern_buffer.id()),
-                                  make_buffer_texture(GL_RGBA32F, low_buffer.id())};
-        for (GLuint unit = 0; unit < 4; ++unit) glBindTextureUnit(unit, inputs[unit].id());
+        const Texture inputs[] = {texel_view(texel_buffer.id(), texels * 3, "the RSM's texels (3 per texel)"),
+                                  texel_view(pattern_buffer.id(), pattern.dx.size(), "the RSM's sampling pattern"),
+                                  texel_view(low_buffer.id(), size_t(grid_w) * grid_h, "the subsampling grid")};
+        glBindTextureUnit(0, inputs[0].id());
+        glBindTextureUnit(1, receiver_texture.id());
+        glBindTextureUnit(2, inputs[1].id());
+        glBindTextureUnit(3, inputs[2].id());
         program.use();
         const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
         const RasterView& v = rsm.view;

@@ -6,12 +6,15 @@
 // n^2; the first `shared_count` VPLs (the lights' own, merged) are seen by every pixel.
 #include "vpl_common.glsl"
 #include "shadow_lookup.glsl"
+#include "receiver_texels.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 
-layout(std430, binding = 1) readonly buffer Receivers { Receiver receivers[]; };
-layout(std430, binding = 2) readonly buffer Vpls { Vpl vpls[]; };
-layout(std430, binding = 3) readonly buffer Maps { ShadowMap maps[]; };
+// The VPLs (seven texels each) and their maps (four) as buffer textures, like the receivers: read as
+// storage buffers, a load here is lane by lane whenever the code is in any branch or after any
+// return, even with the same VPL in every lane (this gather ran 1.4x slower so on llvmpipe).
+layout(binding = 2) uniform samplerBuffer vpl_texels;
+layout(binding = 3) uniform samplerBuffer map_texels;
 // Per pixel: [0] the lights' shared VPLs, [1] interleaved bounce-0 VPLs, [2] clamped, [3] unclamped.
 layout(std430, binding = 4) writeonly buffer Sums { vec4 sums[]; };
 
@@ -29,9 +32,18 @@ uniform float shadow_bias;  // relative to the distance
 #define VPL_PROJECTION 1
 #endif
 
+ShadowMap shadow_map(int k) {
+    ShadowMap m;
+    m.origin = texelFetch(map_texels, 4 * k);
+    m.t = texelFetch(map_texels, 4 * k + 1);
+    m.b = texelFetch(map_texels, 4 * k + 2);
+    m.n = texelFetch(map_texels, 4 * k + 3);
+    return m;
+}
+
+// Whether x sees VPL `map`'s origin by its shadow map (map < 0: no map, always).
 bool visible(int map, vec3 x, vec3 ng, bool orthographic, bool shared_vpl) {
-    if (map < 0) return true;
-    const ShadowMap m = maps[map];
+    const ShadowMap m = shadow_map(max(map, 0));
     const int projection = shared_vpl ? int(m.origin.w) : VPL_PROJECTION;
     const vec3 offset = x - m.origin.xyz;
     const float distance = orthographic ? dot(offset, m.n.xyz) : length(offset);
@@ -42,7 +54,7 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic, bool shared_vpl) {
     const float cos_theta = max(abs(dot(ng, dir)), 0.05);
     const float tan_theta = sqrt(1.0 - cos_theta * cos_theta) / cos_theta;
     const float texel = (projection == 0 ? 4.0 : 2.0) / float(map_resolution);
-    return distance <= stored_distance(m, offset, projection) + distance * (shadow_bias + texel * tan_theta);
+    return map < 0 || distance <= stored_distance(m, offset, projection) + distance * (shadow_bias + texel * tan_theta);
 }
 
 // Adds VPL j's contribution at receiver r, weighted w. Written without early returns: every test
@@ -50,7 +62,10 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic, bool shared_vpl) {
 // anyway, and the masks of early returns cost more than the arithmetic they skip).
 void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct, inout vec3 clamped,
          inout vec3 unclamped, bool shared_vpl) {
-    const vec4 v_position = vpls[j].position, v_normal = vpls[j].normal, v_intensity = vpls[j].intensity;
+    const vec4 v_position = texelFetch(vpl_texels, 7 * j), v_normal = texelFetch(vpl_texels, 7 * j + 1);
+    const vec4 v_intensity = texelFetch(vpl_texels, 7 * j + 2), v_lobe = texelFetch(vpl_texels, 7 * j + 3);
+    const vec4 v_lobe_wi = texelFetch(vpl_texels, 7 * j + 4), v_lobe_n = texelFetch(vpl_texels, 7 * j + 5);
+    const vec4 v_lobe_weight = texelFetch(vpl_texels, 7 * j + 6);
     const int emitter = int(v_position.w);
     const int bounce = int(v_normal.w);
     const bool directional = emitter == 3;
@@ -66,21 +81,19 @@ void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct
     if (r.ng.w >= 0.0) brdf = phong_brdf(r.ns.xyz, r.diffuse.rgb, r.specular.rgb, r.ng.w, r.wo.xyz, to_vpl);
     vec3 edf = v_intensity.rgb;
     if (emitter == 0) {
-        const vec4 lobe = vpls[j].lobe;
-        if (lobe.w >= 0.0)  // a glossy VPL: its lobe for the incident direction
-            edf += vpls[j].lobe_weight.rgb * phong_brdf(vpls[j].lobe_n.xyz, vec3(0.0), lobe.rgb, lobe.w,
-                                                        vpls[j].lobe_wi.xyz, -to_vpl);
+        if (v_lobe.w >= 0.0)  // a glossy VPL: its lobe for the incident direction
+            edf += v_lobe_weight.rgb * phong_brdf(v_lobe_n.xyz, vec3(0.0), v_lobe.rgb, v_lobe.w, v_lobe_wi.xyz, -to_vpl);
     } else if (emitter == 2) {
-        edf *= spot_profile(vpls[j].lobe_n, -dot(to_vpl, vpls[j].lobe_wi.xyz));
+        edf *= spot_profile(v_lobe_n, -dot(to_vpl, v_lobe_wi.xyz));
     }
     ok = ok && !is_black(brdf) && !is_black(edf) &&
          visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, shared_vpl);
-    const float weight = ok ? w : 0.0;
+    const float weighted_g = ok ? g * w : 0.0;  // not g * (ok ? w : 0): g may be NaN where !ok
     if (bounce == 0) {
-        const vec3 c = edf * brdf * (g * weight);
+        const vec3 c = edf * brdf * weighted_g;
         if (shared_vpl) shared_direct += c; else direct += c;
     } else {
-        unclamped += edf * brdf * (g * weight);
+        unclamped += edf * brdf * weighted_g;
         clamped += ok ? clamped_contribution(clamp_mode, clamp_c, contribution_scale, edf, brdf, g, d2) * w : vec3(0.0);
     }
 }
@@ -88,20 +101,23 @@ void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct
 // A workgroup holds 8 x 8 pixels of one VPL subset (gl_WorkGroupID.z), so the VPL index is the same
 // in every invocation of it: each VPL is loaded once per workgroup, not once per pixel.
 void main() {
+    // No early return: code after one, or inside a branch its lanes disagree on, loads even a
+    // workgroup-uniform VPL lane by lane on a CPU driver (llvmpipe), which loads it once otherwise.
     const int n2 = interleave * interleave;
     const int subset = int(gl_WorkGroupID.z);
     const ivec2 px = ivec2(gl_GlobalInvocationID.xy) * interleave + ivec2(subset % interleave, subset / interleave);
-    if (px.x >= size.x || px.y >= size.y) return;
-    const int i = px.y * size.x + px.x;
-    const Receiver r = receivers[i];
+    const bool inside = px.x < size.x && px.y < size.y;
+    const int i = inside ? px.y * size.x + px.x : 0;
+    const Receiver r = receiver(i);
+    const float valid = inside && r.position.w > 0.0 ? 1.0 : 0.0;  // a pixel without a receiver adds zeros
     vec3 shared_direct = vec3(0.0), direct = vec3(0.0), clamped = vec3(0.0), unclamped = vec3(0.0);
-    if (r.position.w > 0.0) {
-        for (int j = 0; j < shared_count; ++j) add(j, r, 1.0, shared_direct, direct, clamped, unclamped, true);
-        for (int j = shared_count + subset; j < vpl_count; j += n2)
-            add(j, r, float(n2), shared_direct, direct, clamped, unclamped, false);
+    for (int j = 0; j < shared_count; ++j) add(j, r, valid, shared_direct, direct, clamped, unclamped, true);
+    for (int j = shared_count + subset; j < vpl_count; j += n2)
+        add(j, r, valid * float(n2), shared_direct, direct, clamped, unclamped, false);
+    if (inside) {
+        sums[4 * i + 0] = vec4(shared_direct, 0.0);
+        sums[4 * i + 1] = vec4(direct, 0.0);
+        sums[4 * i + 2] = vec4(clamped, 0.0);
+        sums[4 * i + 3] = vec4(unclamped, 0.0);
     }
-    sums[4 * i + 0] = vec4(shared_direct, 0.0);
-    sums[4 * i + 1] = vec4(direct, 0.0);
-    sums[4 * i + 2] = vec4(clamped, 0.0);
-    sums[4 * i + 3] = vec4(unclamped, 0.0);
 }
