@@ -9,9 +9,8 @@
 
 namespace ml::gl {
 
-std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
+void pack_receivers(const GBuffer& g, GlReceiver* out) {
     if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
-    std::vector<GlReceiver> out(g.receivers.size());
     for (size_t i = 0; i < g.receivers.size(); ++i) {
         const Receiver& r = g.receivers[i];
         GlReceiver& o = out[i];
@@ -32,6 +31,11 @@ std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
         put(o.wo, wo);
         put(o.weight, r.weight);
     }
+}
+
+std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
+    std::vector<GlReceiver> out(g.receivers.size());
+    pack_receivers(g, out.data());
     return out;
 }
 
@@ -42,10 +46,24 @@ GLuint resident_receivers(const GBuffer& g, uint64_t key) {
         BufferObject buffer;
     };
     static Resident& resident = *new Resident();  // lives with the context
-    if (key == 0 || resident.key != key || resident.count != g.receivers.size()) {
-        resident.buffer.reset();
-        const std::vector<GlReceiver> packed = pack_receivers(g);
-        resident.buffer = make_buffer(packed.data(), packed.size() * sizeof(GlReceiver));
+    if (key == 0 || resident.key != key || resident.count != g.receivers.size() || !resident.buffer) {
+        if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
+        // Packed straight into the buffer, and into the same buffer while the size stays: a new
+        // view (a camera move) costs no fresh 100-byte-per-pixel allocation, copy and page faults.
+        const size_t bytes = std::max<size_t>(1, g.receivers.size()) * sizeof(GlReceiver);
+        if (!resident.buffer || resident.count != g.receivers.size()) {
+            resident.buffer.reset();
+            GLuint id = 0;
+            glCreateBuffers(1, &id);
+            glNamedBufferStorage(id, GLsizeiptr(bytes), nullptr, GL_MAP_WRITE_BIT);
+            resident.buffer = BufferObject(id);
+        }
+        resident.key = 0;
+        auto* mapped = static_cast<GlReceiver*>(
+            glMapNamedBufferRange(resident.buffer.id(), 0, GLsizeiptr(bytes), GL_MAP_WRITE_BIT));
+        if (!mapped) throw std::runtime_error("the GL device could not map the receivers' buffer");
+        pack_receivers(g, mapped);
+        glUnmapNamedBuffer(resident.buffer.id());
         resident.key = key;
         resident.count = g.receivers.size();
     }

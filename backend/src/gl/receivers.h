@@ -15,6 +15,7 @@ struct alignas(16) GlReceiver {
 };
 
 std::vector<GlReceiver> pack_receivers(const GBuffer& gbuffer);
+void pack_receivers(const GBuffer& gbuffer, GlReceiver* out);  // gbuffer.receivers.size() of them
 
 // The receivers of `gbuffer` as a storage buffer on the device (GL thread only). The last G-buffer
 // stays resident under `key` (its stage key: the same key, the same receivers), so gathering it again

@@ -1,5 +1,6 @@
 #include "gl/rsm.h"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -63,7 +64,9 @@ RasterView light_view(const Scene& scene, const PunctualLight& l, int resolution
 
 ReflectiveShadowMap make_rsm(const Scene& scene, uint64_t scene_key, const MaterialTable& materials,
                              const PunctualLight& light, int resolution) {
+    static std::atomic<uint64_t> serials{0};
     ReflectiveShadowMap m;
+    m.serial = ++serials;
     m.resolution = resolution;
     m.light = light;
     m.view = light_view(scene, light, resolution);
@@ -153,6 +156,30 @@ RsmPattern make_rsm_pattern(int samples, float r_max, RsmWeights weights, int re
 
 namespace {
 
+// The texels of the last RSM gathered stay on the device: a camera move uploads only its receivers.
+// Three RGBA32F texels each (position, normal, flux).
+GLuint resident_texels(const ReflectiveShadowMap& rsm) {
+    struct Resident {
+        uint64_t serial = 0;
+        BufferObject buffer;
+    };
+    static Resident& resident = *new Resident();  // lives with the context
+    if (rsm.serial == 0 || resident.serial != rsm.serial || !resident.buffer) {
+        const size_t texels = size_t(rsm.resolution) * rsm.resolution;
+        std::vector<float> data(texels * 12);
+        for (size_t i = 0; i < texels; ++i)
+            for (int c = 0; c < 4; ++c) {
+                data[12 * i + c] = rsm.position[4 * i + c];
+                data[12 * i + 4 + c] = rsm.normal[4 * i + c];
+                data[12 * i + 8 + c] = rsm.flux[4 * i + c];
+            }
+        resident.buffer.reset();
+        resident.buffer = make_buffer(data.data(), data.size() * sizeof(float));
+        resident.serial = rsm.serial;
+    }
+    return resident.buffer.id();
+}
+
 double ms_since(std::chrono::steady_clock::time_point start) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 }
@@ -169,13 +196,6 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     const int grid_w = (g.width + k - 1) / k, grid_h = (g.height + k - 1) / k;
     if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
     const size_t texels = size_t(rsm.resolution) * rsm.resolution;
-    std::vector<float> texel_data(texels * 12);
-    for (size_t i = 0; i < texels; ++i)
-        for (int c = 0; c < 4; ++c) {
-            texel_data[12 * i + c] = rsm.position[4 * i + c];
-            texel_data[12 * i + 4 + c] = rsm.normal[4 * i + c];
-            texel_data[12 * i + 8 + c] = rsm.flux[4 * i + c];
-        }
     std::vector<float> pattern_data(pattern.dx.size() * 4);
     for (size_t i = 0; i < pattern.dx.size(); ++i) {
         pattern_data[4 * i] = pattern.dx[i];
@@ -187,7 +207,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     Device::get().run([&] {
         static Program& program = *new Program(Program::compute("rsm_gather.comp"));  // lives with the context
         const Texture receiver_texture = receiver_texels(g, gbuffer_key);
-        BufferObject texel_buffer = make_buffer(texel_data.data(), texel_data.size() * sizeof(float));
+        const GLuint texel_buffer = resident_texels(rsm);
         BufferObject pattern_buffer = make_buffer(pattern_data.data(), pattern_data.size() * sizeof(float));
         BufferObject direct_buffer = make_buffer(nullptr, direct.size() * sizeof(float), true);
         BufferObject indirect_buffer = make_buffer(nullptr, indirect.size() * sizeof(float), true);
@@ -198,7 +218,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         const GLuint outputs[] = {direct_buffer.id(), indirect_buffer.id(), low_buffer.id(), trace_buffer.id(),
                                   recompute_buffer.id()};
         for (GLuint b = 0; b < 5; ++b) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4 + b, outputs[b]);
-        const Texture inputs[] = {texel_view(texel_buffer.id(), texels * 3, "the RSM's texels (3 per texel)"),
+        const Texture inputs[] = {texel_view(texel_buffer, texels * 3, "the RSM's texels (3 per texel)"),
                                   texel_view(pattern_buffer.id(), pattern.dx.size(), "the RSM's sampling pattern"),
                                   texel_view(low_buffer.id(), size_t(grid_w) * grid_h, "the subsampling grid")};
         glBindTextureUnit(0, inputs[0].id());

@@ -26,6 +26,7 @@ struct ReflectiveShadowMap {
     std::vector<float> position;  // xyz, 1 where a surface is (0: none)
     std::vector<float> normal;    // xyz (the side facing the light), the distance from the light (depth)
     std::vector<float> flux;      // reflected flux Phi_p, W
+    uint64_t serial = 0;          // names this map's texels while they stay on the device (0: never kept)
 
     size_t bytes() const { return (position.size() + normal.size() + flux.size()) * sizeof(float); }
 };

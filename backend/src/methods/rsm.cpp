@@ -28,6 +28,19 @@ Buffer rsm_layer(const gl::ReflectiveShadowMap& m, const std::vector<float>& dat
     return b;
 }
 
+// The RSM's buffers as a frame shows them: made with the RSM, not with every frame.
+struct RsmLayers {
+    std::shared_ptr<const Buffer> flux, normal, position;
+    size_t bytes() const { return flux->bytes() + normal->bytes() + position->bytes(); }
+};
+
+RsmLayers rsm_layers(const gl::ReflectiveShadowMap& m) {
+    return {std::make_shared<Buffer>(rsm_layer(m, m.flux,
+                "reflected flux of each texel, W: the light's power through the texel times the albedo")),
+            std::make_shared<Buffer>(rsm_layer(m, m.normal, "normal of each texel")),
+            std::make_shared<Buffer>(rsm_layer(m, m.position, "world position of each texel"))};
+}
+
 class RsmStream final : public SingleFrameStream {
 public:
     explicit RsmStream(RenderJob& job) : job_(job) {}
@@ -55,6 +68,11 @@ public:
                 return m;
             });
         job.throw_if_cancelled();
+        const Staged<RsmLayers> layers = job.stages.run<RsmLayers>("rsm_layers", {}, {rsm.key}, [&](StageLog& log) {
+            RsmLayers l = rsm_layers(*rsm);
+            log.bytes = l.bytes();
+            return l;
+        });
         const Staged<gl::RsmPattern> pattern = job.stages.run<gl::RsmPattern>(
             "rsm_pattern", {"vpls", "rsm_rmax", "rsm_weights", "shadow_map_res", "seed"}, {}, [&](StageLog& log) {
                 gl::RsmPattern pat = gl::make_rsm_pattern(p.int32("vpls"), float(p.number("rsm_rmax")),
@@ -93,11 +111,9 @@ public:
         frame.add_image("rsm_recomputed", 1, images->recomputed,
                         "1 where screen-space subsampling computed the indirect light anew (the grid's normals or "
                         "depths disagree with the pixel's), 0 where it interpolated");
-        frame.buffers["rsm_flux"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->flux,
-            "reflected flux of each texel, W: the light's power through the texel times the albedo"));
-        frame.buffers["rsm_normal"] = std::make_shared<Buffer>(rsm_layer(*rsm, rsm->normal, "normal of each texel"));
-        frame.buffers["rsm_position"] =
-            std::make_shared<Buffer>(rsm_layer(*rsm, rsm->position, "world position of each texel"));
+        frame.buffers["rsm_flux"] = layers->flux;
+        frame.buffers["rsm_normal"] = layers->normal;
+        frame.buffers["rsm_position"] = layers->position;
         Buffer samples = Buffer::table("points", {"x", "y", "weight"}, {pattern->dx, pattern->dy, pattern->weight});
         samples.meta["r_max"] = pattern->r_max;
         samples.meta["scale"] = pattern->scale;
