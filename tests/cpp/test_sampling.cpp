@@ -2,6 +2,7 @@
 // against its weights, and the harness itself (tests/cpp/chi2.h) against closed forms.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iterator>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "chi2.h"
+#include "core/low_discrepancy.h"
 #include "core/rng.h"
 #include "core/sampling.h"
 
@@ -265,6 +267,42 @@ std::vector<double> normalised(const std::vector<float>& w) {
     std::vector<double> p;
     for (float x : w) p.push_back(x / total);
     return p;
+}
+
+// A pixel's R2 points (core/low_discrepancy.h): each, under its random shift, uniform over the square ...
+TEST(Sampling, R2PointUnderARandomShiftIsUniform) {
+    chi2::RectTest t;
+    t.lo = vec2(0.0f);
+    t.hi = vec2(1.0f);
+    const chi2::Result r = chi2::test_rect(
+        [](Rng& g) {
+            const uint32_t s = g.next_u32() % 4096;  // any point of the sequence
+            return std::optional(r2_point(s, g.uniform2()));
+        },
+        [](vec2) { return 1.0; }, t);
+    log_result("R2 point, random shift", r);
+    EXPECT_TRUE(r.passed(kAlpha)) << r.report;
+}
+
+// ... and every prefix of one shift's sequence stratified: n points over an n-cell grid put at most
+// two in a cell (independent uniforms put seven or eight in some cell at these counts).
+TEST(Sampling, R2PrefixesAreStratified) {
+    Rng shifts(7, 0);
+    for (int trial = 0; trial < 100; ++trial) {
+        const vec2 shift = shifts.uniform2();
+        for (int side : {4, 8, 16, 32}) {
+            std::vector<int> cells(size_t(side) * side, 0);
+            int most = 0;
+            for (int s = 0; s < side * side; ++s) {
+                const vec2 u = r2_point(uint64_t(s), shift);
+                ASSERT_TRUE(u.x >= 0.0f && u.x < 1.0f && u.y >= 0.0f && u.y < 1.0f);
+                most = std::max(most, ++cells[size_t(int(u.y * side)) * side + int(u.x * side)]);
+            }
+            EXPECT_LE(most, 2) << side * side << " points, shift (" << shift.x << ", " << shift.y << ")";
+        }
+    }
+    // far along the sequence too (a progressive render's later samples)
+    EXPECT_LT(r2_point((uint64_t(1) << 40) - 1, vec2(0.9999999f)).x, 1.0f);
 }
 
 TEST(AliasTable, Chi2AgainstWeights) {

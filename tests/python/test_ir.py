@@ -118,6 +118,29 @@ def test_unclamped_ir_converges_to_pt(scene: str, light_vpls: bool, cornell: ml.
     assert z2 < 3.0 and abs(z) < 3.5, (z2, z)
 
 
+def test_receivers_that_split_the_vpls_converge_to_pt_at_the_cost_of_one(cornell: ml.Session,
+                                                                         cornell_ref: Reference) -> None:
+    """split_vpls: the pixel's gather_spp receivers share the light paths (receiver s takes p = s mod
+    gather_spp, weighted gather_spp), and the bias compensation's samples. Still unbiased, clamped and
+    compensated too; its gather pairs are those of one receiver per pixel, not gather_spp."""
+    split = dict(width=W, height=H, vpls=4096, gather_spp=4, split_vpls=True, spp=512, sequence="random")
+    runs = [cornell.render("ir", **split, clamp_mode="none", seed=seed).image for seed in range(6)]
+    z2, z = agreement(runs, cornell_ref)
+    assert z2 < 3.0 and abs(z) < 3.5, (z2, z)
+    compensated = [cornell.render("ir", **split, clamp_mode="geometry", clamp=1.0, bias_compensation=True,
+                                  bias_samples=256, seed=seed) for seed in range(6)]
+    z2, z = agreement([f.image for f in compensated], cornell_ref)
+    assert z2 < 3.0 and abs(z) < 3.5, (z2, z)
+    assert compensated[0].stats["bias_samples"] == 64  # 256 per pixel over its 4 receivers
+    one = cornell.render("ir", width=W, height=H, vpls=4096, gather_spp=1, spp=1, clamp_mode="none")
+    every = cornell.render("ir", width=W, height=H, vpls=4096, gather_spp=4, spp=1, clamp_mode="none")
+    shared = cornell.render("ir", **{**split, "spp": 1}, clamp_mode="none")
+    assert abs(shared.stats["gather_pairs"] / one.stats["gather_pairs"] - 1.0) < 0.1
+    assert abs(every.stats["gather_pairs"] / one.stats["gather_pairs"] - 4.0) < 0.4
+    # the split's weights: each receiver's sums count gather_spp times, so the image keeps its mean
+    assert abs(shared.image.mean() / every.image.mean() - 1.0) < 0.05
+
+
 def test_a_wrong_estimator_fails_the_agreement_test(cornell: ml.Session, cornell_ref: Reference) -> None:
     # The test above can fail: paths of at most 3 segments (against pt's 8) are visibly darker.
     runs = [

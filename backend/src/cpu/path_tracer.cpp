@@ -1,9 +1,15 @@
 #include "cpu/path_tracer.h"
 
+#include "core/low_discrepancy.h"
 #include "core/parallel.h"
 #include "pipeline/method.h"
 
 namespace ml {
+namespace {
+
+constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": the pixel's R2 rotation
+
+}  // namespace
 
 Accumulation::Accumulation(int w, int h)
     : width(w), height(h), color(size_t(w) * h * 3), albedo(size_t(w) * h * 3), normal(size_t(w) * h * 3),
@@ -20,7 +26,8 @@ PathTracer::PathTracer(const Scene& scene, const Bvh& bvh, const LightSampler& l
                        PathTracerSettings settings)
     : scene_(scene), bvh_(bvh), lights_(lights), materials_(materials), settings_(settings) {}
 
-vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace) const {
+vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
+                          const vec2* first_light) const {
     const RayOffset& offset = bvh_.offset();
     vec3 result(0.0f), beta(1.0f);
     float prev_pdf = 0.0f;      // solid-angle pdf of the BSDF sample that made `ray`
@@ -68,7 +75,9 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
         // Next-event estimation: a light point, its MIS weight against BSDF sampling.
         if (!bsdf.is_delta()) {
             const float u_select = rng.uniform();
-            const vec2 u_light = rng.uniform2();
+            vec2 u_light = rng.uniform2();  // drawn either way: later dimensions stay where they were
+            if (first_light) u_light = *first_light;
+            first_light = nullptr;
             if (auto ls = lights_.sample_direct(sp.position, u_select, u_light); ls && glm::dot(ls->wi, ng) > 0.0f) {
                 const vec3 wi_local = frame.to_local(ls->wi);
                 const vec3 f = bsdf.eval(wo_local, wi_local);
@@ -140,6 +149,7 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
             for (int x = x0; x < std::min(x0 + kTile, acc.width); ++x) {
                 const size_t pixel = size_t(y) * acc.width + x;
                 const uint64_t pixel_seed = hash_combine(seed, pixel);
+                const vec2 shift = Rng(pixel_seed, kLightShiftStream).uniform2();
                 const bool traced = trace_pixel && trace_pixel->x == x && trace_pixel->y == y;
                 for (uint32_t s = first_sample; s < first_sample + count; ++s) {
                     Rng rng(pixel_seed, s);
@@ -147,7 +157,9 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                     FirstHit first;
                     PathTrace* trace = nullptr;
                     if (traced && traces && s < uint32_t(trace_paths)) trace = &traces->emplace_back();
-                    const vec3 L = radiance(camera.ray(x + jitter.x, y + jitter.y), rng, rays, &first, trace);
+                    const vec2 first_light = r2_point(s, shift);
+                    const vec3 L =
+                        radiance(camera.ray(x + jitter.x, y + jitter.y), rng, rays, &first, trace, &first_light);
                     for (int c = 0; c < 3; ++c) {
                         acc.color[3 * pixel + c] += L[c];
                         acc.albedo[3 * pixel + c] += first.albedo[c];

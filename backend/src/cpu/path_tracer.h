@@ -55,11 +55,15 @@ public:
         bool hit = false;
         vec3 position{0.0f}, albedo{0.0f}, normal{0.0f};
     };
-    vec3 radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace) const;
+    // `first_light` (optional): the uniforms of the first light sample, which render_pass stratifies
+    // over a pixel's samples (core/low_discrepancy.h); later ones come from `rng`.
+    vec3 radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
+                  const vec2* first_light = nullptr) const;
 
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
-    // `threads` threads. Pixel (x, y), sample s draws from Rng(hash(seed, pixel), s): bit-identical
-    // for any thread count and any split into passes.
+    // `threads` threads. Pixel (x, y), sample s draws from Rng(hash(seed, pixel), s), and its first
+    // light sample is point s of the pixel's R2 sequence: bit-identical for any thread count and any
+    // split into passes.
     void render_pass(const PinholeCamera& camera, uint64_t seed, uint32_t first_sample, uint32_t count, int threads,
                      Accumulation& acc, std::optional<ivec2> trace_pixel, int trace_paths,
                      std::vector<PathTrace>* traces, const std::atomic<bool>* cancel) const;

@@ -25,13 +25,14 @@ struct Tiles {
     size_t count() const { return size_t(tiles_x) * tiles_y; }
 };
 
-// The valid receivers of tile `tile`, in index order.
-void tile_receivers(const GBuffer& g, const Tiles& tiles, size_t tile, std::vector<uint32_t>& out) {
+// The valid receivers of tile `tile`, in index order: all, or those of pixel sample `sample` (>= 0).
+void tile_receivers(const GBuffer& g, const Tiles& tiles, size_t tile, int sample, std::vector<uint32_t>& out) {
     out.clear();
     const int x0 = int(tile % tiles.tiles_x) * kTile, y0 = int(tile / tiles.tiles_x) * kTile;
+    const int s0 = sample < 0 ? 0 : sample, s1 = sample < 0 ? g.spp : sample + 1;
     for (int y = y0; y < std::min(y0 + kTile, g.height); ++y)
         for (int x = x0; x < std::min(x0 + kTile, g.width); ++x)
-            for (int s = 0; s < g.spp; ++s) {
+            for (int s = s0; s < s1; ++s) {
                 const auto index = static_cast<uint32_t>((size_t(y) * g.width + x) * g.spp + s);
                 if (g.receivers[index].segments > 0) out.push_back(index);
             }
@@ -160,8 +161,9 @@ inline bool pair_terms_of(const Receiver& r, const Vpl& v, const PairContext& c,
 
 // The tile's valid receivers, their SoA copy, and their running sums (picked up where the last
 // batch left them, so that every receiver adds its VPLs in index order whatever the batches).
-void prepare_tile(const GBuffer& g, const Tiles& tiles, size_t tile, const GatherSums& sums, Scratch& s) {
-    tile_receivers(g, tiles, tile, s.receivers);
+void prepare_tile(const GBuffer& g, const Tiles& tiles, size_t tile, int sample, const GatherSums& sums,
+                  Scratch& s) {
+    tile_receivers(g, tiles, tile, sample, s.receivers);
     TileSoa& t = s.soa;
     t.glossy.clear();
     for (size_t k = 0; k < s.receivers.size(); ++k) {
@@ -333,17 +335,20 @@ size_t scalar_pairs(const GBuffer& g, const Vpl& v, const PairContext& c, const 
     return m;
 }
 
-// Every VPL of [begin, end) against the tile: its pairs, their shadow rays in one stream call
-// (`occlude(rays, occluded)`), and the unoccluded contributions into the tile's sums.
+// Every VPL of [begin, end) against the tile (with `paths` > 1: those of light paths p = path
+// (mod paths)): its pairs, their shadow rays in one stream call (`occlude(rays, occluded)`), and the
+// unoccluded contributions into the tile's sums.
 template <class Occlude>
 void tile_gather(const GBuffer& g, const VplSet& set, const Lobes& lobes, size_t begin, size_t end,
-                 const GatherSettings& settings, Scratch& s, Occlude&& occlude) {
+                 const GatherSettings& settings, Scratch& s, Occlude&& occlude, uint32_t path = 0,
+                 uint32_t paths = 1) {
     const size_t n = s.receivers.size();
     if (n == 0) return;
     const PairContext c{set, lobes.vpl.data(), g.glossy.data(), lobes.receiver.data(), settings.max_depth};
     const TileSoa& t = s.soa;
     for (size_t vi = begin; vi < end; ++vi) {
         const Vpl& v = set.vpls[vi];
+        if (paths > 1 && v.path % paths != path) continue;
         s.pairs += n;
         size_t m = 0;
         switch (v.emitter) {
@@ -524,9 +529,17 @@ void gather(const GBuffer& g, const VplSet& set, size_t vpl_begin, size_t vpl_en
     parallel_for(tiles.count(), threads, [&](size_t tile, int thread) {
         if (cancel && cancel->load(std::memory_order_relaxed)) throw Cancelled();
         Scratch& s = scratch[thread];
-        prepare_tile(g, tiles, tile, sums, s);
-        tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude);
-        store_tile(s, sums);
+        if (!settings.split_receivers || g.spp == 1) {
+            prepare_tile(g, tiles, tile, -1, sums, s);
+            tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude);
+            store_tile(s, sums);
+            return;
+        }
+        for (int sample = 0; sample < g.spp; ++sample) {  // the tile's receivers of one sample at a time
+            prepare_tile(g, tiles, tile, sample, sums, s);
+            tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude, uint32_t(sample), uint32_t(g.spp));
+            store_tile(s, sums);
+        }
     });
     for (const Scratch& s : scratch) {
         sums.pairs += s.pairs;
@@ -561,7 +574,7 @@ GatherCeiling measure_gather_ceiling(const GBuffer& g, const VplSet& set, size_t
         parallel_for(tiles.count(), threads, [&](size_t tile, int thread) {
             Scratch& s = scratch[thread];
             TileRays& mine = stored[tile];
-            prepare_tile(g, tiles, tile, scratch_sums, s);
+            prepare_tile(g, tiles, tile, -1, scratch_sums, s);
             tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s,
                         [&](std::span<const Ray> rays, std::span<uint8_t> occluded) {
                             mine.rays.insert(mine.rays.end(), rays.begin(), rays.end());

@@ -136,6 +136,11 @@ struct GatherSettings {
     int max_depth = 8;
     int threads = 0;
     bool visibility = true;  // false: V = 1 (the lecture's switchable terms; the RSM's reference)
+    // The pixel's spp receivers share the VPLs: receiver s gathers only light paths p = s (mod spp),
+    // so the gather costs what one receiver per pixel costs and still antialiases; the caller
+    // weighs the sums by spp (unbiased: each receiver is a uniform point of the pixel, whichever
+    // paths it takes).
+    bool split_receivers = false;
 };
 
 // Sums per receiver, in units of the VPL powers (per light path): divide by the light paths.

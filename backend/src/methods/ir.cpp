@@ -76,7 +76,8 @@ public:
         }
 
         // gather: the VPLs at every receiver; `clamp` matters only when something is clamped.
-        gather_reads_ = {"clamp_mode", "max_depth", "visibility"};
+        split_ = p.boolean("split_vpls") && gbuffer_->spp > 1 ? gbuffer_->spp : 1;
+        gather_reads_ = {"clamp_mode", "max_depth", "visibility", "split_vpls"};
         if (clamp_mode_ != ClampMode::none) gather_reads_.push_back("clamp");
         gather_inputs_ = {bvh_.key, vpls_.key, gbuffer_.key};
         if (!budget)
@@ -88,7 +89,7 @@ public:
         } else if (clamp_mode_ == ClampMode::none) {
             job.stages.skip("bias_compensation", "clamp_mode=none: nothing is clamped");
         } else {
-            bias_reads_ = {"clamp_mode", "clamp", "bias_samples", "seed", "max_depth", "rr_depth"};
+            bias_reads_ = {"clamp_mode", "clamp", "bias_samples", "seed", "max_depth", "rr_depth", "split_vpls"};
             bias_inputs_ = {bvh_.key, lights_.key, materials_.key, gbuffer_.key};
             if (!budget)
                 if (auto hit = job.stages.cached<BiasSums>("bias_compensation", bias_reads_, bias_inputs_))
@@ -147,6 +148,7 @@ private:
             s.max_depth = max_depth;
             s.threads = threads;
             s.visibility = p.boolean("visibility");
+            s.split_receivers = split_ > 1;
             const size_t a = vpls_->first_of_path(begin), b = vpls_->first_of_path(end);
             const uint64_t pairs = gather_acc_->pairs, rays = gather_acc_->rays;
             const auto start = std::chrono::steady_clock::now();
@@ -158,7 +160,8 @@ private:
                                 {"rays", gather_acc_->rays - rays}});
         }
         if (bias_acc_) {
-            const auto samples = static_cast<uint32_t>(p.integer("bias_samples"));
+            // split: the pixel's receivers share its samples as they share the VPLs
+            const auto samples = share(static_cast<uint32_t>(p.integer("bias_samples")), 1, split_);
             const uint32_t target = share(samples, end, paths);
             if (target > bias_acc_->samples) {
                 BiasCompensationSettings s;
@@ -233,7 +236,7 @@ private:
         const size_t pixels = size_t(w) * h;
         const GatherSums& sums = gather_ ? *gather_ : *gather_acc_;
         const uint32_t paths = gather_ ? vpls_->light_paths : paths_done_;
-        const double inv_paths = paths > 0 ? 1.0 / paths : 0.0;
+        const double inv_paths = paths > 0 ? double(split_) / paths : 0.0;  // a split receiver's VPLs weigh spp
         const BiasSums* bias = bias_ ? bias_.get() : bias_acc_.get();
         const double inv_bias = bias && bias->samples > 0 ? 1.0 / bias->samples : 0.0;
 
@@ -290,6 +293,7 @@ private:
 
     RenderJob& job_;
     ClampMode clamp_mode_ = ClampMode::none;
+    int split_ = 1;  // split_vpls: the receivers per pixel that share the VPLs (1: each takes them all)
     Staged<Bvh> bvh_;
     Staged<LightSampler> lights_;
     Staged<MaterialTable> materials_;
@@ -328,6 +332,10 @@ Schema ir_schema() {
                  "V in the gather: false sets V = 1, every VPL lights every receiver facing it (the slide's "
                  "switchable terms; the reference of rsm, which has no indirect visibility)")
         .integer("gather_spp", 1, 1, 256, "camera samples per pixel of the VPL gather (1: the pixel centre)")
+        .boolean("split_vpls", false,
+                 "gather_spp > 1: the pixel's receivers share the VPLs, receiver s taking the light paths p = s "
+                 "(mod gather_spp), and the bias compensation's samples likewise (bias_samples per pixel): "
+                 "the cost of one receiver per pixel, antialiased")
         .number("time_budget_s", 0.0, 0.0, 3600.0, "stop after the VPL batch that passes this many seconds (0 = all)")
         .boolean("measure_ray_ceiling", false,
                  "benchmark: time the gather against bare Embree occlusion loops over its own rays (stats ray_ceiling)");
