@@ -48,12 +48,15 @@ CEILING_TARGET = 0.70
 DEFAULT_CONFIGS: list[tuple[str, str, dict[str, Any], float]] = [
     ("pt", "pt", {"spp": 1 << 20}, 10.5),
     # Progressive: after a quarter of the light paths (~2.5 s here) it has 384 VPLs, 32 spp of direct
-    # light and 48 compensation rays per pixel, the best split of 2.5 s that a sweep found.
+    # light and 48 compensation rays per pixel, the best split of 2.5 s that a sweep found. Eight
+    # receivers per pixel share the VPLs (split_vpls): the gather costs one receiver and antialiases,
+    # which the pixel-centre gather does not (a floor of ~1.3e-4 relMSE at 256^2).
     ("ir clamped + bias compensation", "ir",
      {"vpls": 1536, "clamp_mode": "geometry", "clamp": 16.0, "bias_compensation": True, "bias_samples": 192,
-      "spp": 128}, 6.0),
-    ("ir clamped", "ir", {"vpls": 1536, "clamp_mode": "geometry", "clamp": 16.0, "spp": 128}, 6.0),
-    ("ir unclamped", "ir", {"vpls": 1536, "clamp_mode": "none", "spp": 128}, 6.0),
+      "spp": 128, "gather_spp": 8, "split_vpls": True}, 6.0),
+    ("ir clamped", "ir", {"vpls": 1536, "clamp_mode": "geometry", "clamp": 16.0, "spp": 128, "gather_spp": 8,
+                          "split_vpls": True}, 6.0),
+    ("ir unclamped", "ir", {"vpls": 1536, "clamp_mode": "none", "spp": 128, "gather_spp": 8, "split_vpls": True}, 6.0),
 ]
 
 
