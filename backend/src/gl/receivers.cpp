@@ -49,7 +49,7 @@ GLuint resident_receivers(const GBuffer& g, uint64_t key) {
     if (key == 0 || resident.key != key || resident.count != g.receivers.size() || !resident.buffer) {
         if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
         // Packed straight into the buffer, and into the same buffer while the size stays: a new
-        // view (a camera move) costs no fresh 100-byte-per-pixel allocation, copy and page faults.
+        // view (a camera move) costs no fresh 112-byte-per-pixel allocation, copy and page faults.
         const size_t bytes = std::max<size_t>(1, g.receivers.size()) * sizeof(GlReceiver);
         if (!resident.buffer || resident.count != g.receivers.size()) {
             resident.buffer.reset();

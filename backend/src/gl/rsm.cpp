@@ -254,8 +254,9 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
             if (w > 0 && h > 0) glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1);
             glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT);
         };
-        if (k == 1) dispatch(0, g.width, g.height);
-        if (k > 1) {
+        if (k == 1) {
+            dispatch(0, g.width, g.height);
+        } else {
             dispatch(1, grid_w, grid_h);
             dispatch(2, g.width, g.height);
             uint32_t count = 0;
