@@ -197,6 +197,29 @@ def test_a_camera_move_reuses_vpls_and_shadow_maps_and_a_clamp_change_only_the_g
     assert refiltered["gather"] == "reused" and refiltered["filter"] == "ran"
 
 
+@pytest.mark.parametrize("scene", ["cornell-box", "cornell-spot", "cornell-glossy"])
+def test_next_event_estimation_at_the_receivers_matches_the_path_tracers(scene: str) -> None:
+    """light_vpls=false: the direct light is light samples at the G-buffer's receivers, one shadow ray
+    each and no MIS (an area light, a spot, glossy receivers), against ir's (the path tracer's, with
+    MIS and camera samples of its own). Away from the emitters the camera sees: the G-buffer's pixel
+    centres see their edges aliased, the path tracer's samples antialiased."""
+    session = ml.Session(str(SCENES / f"{scene}.gltf"))
+    params = {"width": 96, "height": 72, "vpls": 64, "light_vpls": False, "spp": 256}
+    gl = session.render("ir-gl", **params, interleave=1)
+    ray = session.render("ir", **params, gather_spp=1)
+    assert gl.stats["nonfinite"] == 0 and gl.stats["spp"] == 256
+    assert 0 < gl.stats["stages"]["direct"]["rays"] <= 256 * 96 * 72  # one ray a sample at most
+    a, b = gl.buffers["direct"].astype(np.float64), ray.buffers["direct"].astype(np.float64)
+    emitters = (a.max(axis=-1) > 1.0) | (b.max(axis=-1) > 1.0)
+    near = emitters.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near |= np.roll(np.roll(emitters, dy, axis=0), dx, axis=1)
+    keep = ~near
+    assert abs(a[keep].mean() / b[keep].mean() - 1.0) < 0.02
+    assert mean_relative_difference(a[keep], b[keep]) < 0.08
+
+
 def test_a_filter_of_a_cached_gather_filters_that_gather(cornell: ml.Session) -> None:
     """The filter reads the gather's sums where the gather left them on the device. A gather from the
     cache is no longer there once another gather ran: its own sums go up instead, and the filtered

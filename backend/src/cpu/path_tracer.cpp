@@ -22,6 +22,16 @@ std::vector<float> Accumulation::mean(const std::vector<double>& sum) const {
     return out;
 }
 
+Ray light_shadow_ray(const RayOffset& offset, vec3 x, vec3 origin, const LightSampler::DirectSample& ls) {
+    if (!std::isfinite(ls.distance)) return {origin, ls.wi, kInfinity};  // a directional light
+    // A light point on a surface is offset off it too, towards the shading point.
+    const vec3 light_point = x + ls.wi * ls.distance;
+    const vec3 target = ls.delta ? light_point
+                                 : offset(light_point, glm::dot(ls.light_normal, ls.wi) < 0.0f ? ls.light_normal
+                                                                                               : -ls.light_normal);
+    return {origin, target - origin, 1.0f - 1e-4f};
+}
+
 PathTracer::PathTracer(const Scene& scene, const Bvh& bvh, const LightSampler& lights, const MaterialTable& materials,
                        PathTracerSettings settings)
     : scene_(scene), bvh_(bvh), lights_(lights), materials_(materials), settings_(settings) {}
@@ -82,17 +92,7 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
                 const vec3 wi_local = frame.to_local(ls->wi);
                 const vec3 f = bsdf.eval(wo_local, wi_local);
                 if (!is_black(f)) {
-                    Ray shadow{origin, ls->wi, kInfinity};
-                    if (std::isfinite(ls->distance)) {
-                        // A light point on a surface is offset off it too, towards the shading point.
-                        const vec3 light_point = sp.position + ls->wi * ls->distance;
-                        const vec3 target = ls->delta ? light_point
-                                                      : offset(light_point, glm::dot(ls->light_normal, ls->wi) < 0.0f
-                                                                                ? ls->light_normal
-                                                                                : -ls->light_normal);
-                        shadow.direction = target - origin;
-                        shadow.tmax = 1.0f - 1e-4f;
-                    }
+                    const Ray shadow = light_shadow_ray(offset, sp.position, origin, *ls);
                     ++rays;
                     const bool blocked = bvh_.occluded(shadow);
                     vec3 contribution(0.0f);

@@ -76,6 +76,11 @@ private:
     PathTracerSettings settings_;
 };
 
+// The shadow ray of next-event estimation from `origin` (x offset off its surface) towards light
+// sample `ls` drawn at x: to a surface light's point offset off that surface, ending just short of
+// it; unbounded towards a directional light.
+Ray light_shadow_ray(const RayOffset& offset, vec3 x, vec3 origin, const LightSampler::DirectSample& ls);
+
 inline float power_heuristic(float a, float b) {
     const float a2 = a * a, b2 = b * b;
     return a2 + b2 > 0.0f ? a2 / (a2 + b2) : 0.0f;

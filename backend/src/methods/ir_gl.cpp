@@ -5,7 +5,7 @@
 //   bvh, lights, materials ── vpls (shared with ir: the same parameters give the same VPLs) ──┐
 //                             shadow_maps (one per VPL; one per punctual or directional light) ─┤
 //   gbuffer (rasterised first hits, then the CPU's own surface and material evaluation) ────────┴─ gather ─ filter ─┐
-//   direct (ray-traced next-event estimation; only when light_vpls = false) ────────────────────────────────────────┴─ compose
+//   direct (next-event estimation at the gbuffer's receivers, ray-traced; only when light_vpls = false) ──────────┴─ compose
 //
 // A camera move re-runs gbuffer onward and reuses the VPLs and their shadow maps; a new `clamp`
 // re-runs the gather onward; a new `filter` only the filter.
@@ -48,11 +48,11 @@ public:
         const Staged<gl::GatherImages> filtered = filter_stage(job, gbuffer, gathered);
         job.throw_if_cancelled();
 
-        std::shared_ptr<const Accumulation> direct;
+        std::shared_ptr<const ReceiverDirect> direct;
         if (vpls->light_vpls) {
             job.stages.skip("direct", "light_vpls: the VPLs on the lights carry the direct light");
         } else {
-            direct = direct_light_stage(job, bvh, lights, materials).value;
+            direct = direct_light_stage(job, bvh, lights, gbuffer).value;
         }
 
         Frame frame = compose_gathered(*gbuffer, *vpls, *gathered, *filtered, direct.get());
@@ -74,7 +74,8 @@ Schema ir_gl_schema() {
     add_interleave_params(s);
     add_clamp_params(s)
         .integer("spp", 16, 1, 1 << 16,
-                 "light_vpls = false: samples per pixel of the ray-traced direct light (next-event estimation)");
+                 "light_vpls = false: light samples per pixel of the direct light (next-event estimation at the "
+                 "G-buffer's receivers, ray-traced shadows)");
     return s;
 }
 

@@ -5,7 +5,7 @@
 //   ism_points (area-weighted, once per scene) ──────────────────────────────────────┴─ shadow_maps (splats + pull-push,
 //                                                                                       or classic paraboloid maps) ─┐
 //   gbuffer (rasterised first hits) ─────────────────────────────────────────────────────────────── gather ─ filter ─┤
-//   direct (ray-traced next-event estimation: the paper's classic shadow map, exact) ─────────────────────────────────┴─ compose
+//   direct (next-event estimation at the gbuffer's receivers, ray-traced: the paper's classic shadow map, exact) ──┴─ compose
 #include <cmath>
 
 #include "gl/ism.h"
@@ -146,9 +146,9 @@ public:
         const Staged<gl::GatherImages> gathered =
             deferred_gather_stage(job, vpls, maps.key, casters, maps->atlas, gbuffer);
         const Staged<gl::GatherImages> filtered = filter_stage(job, gbuffer, gathered);
-        std::shared_ptr<const Accumulation> direct;
+        std::shared_ptr<const ReceiverDirect> direct;
         if (vpls->light_vpls) job.stages.skip("direct", "light_vpls: the VPLs on the lights carry the direct light");
-        else direct = direct_light_stage(job, bvh, lights, materials).value;
+        else direct = direct_light_stage(job, bvh, lights, gbuffer).value;
 
         Frame frame = compose_gathered(*gbuffer, *vpls, *gathered, *filtered, direct.get());
         const gl::ShadowMapAtlas& atlas = maps->atlas;
@@ -226,7 +226,9 @@ Schema ism_schema() {
                 "depth bias relative to the distance, added to a slope term of one texel (a texel of points holds "
                 "the nearest of them, nearer than its centre's surface: ISMs need more than classic maps)");
     add_clamp_params(s)
-        .integer("spp", 4, 1, 1 << 16, "samples per pixel of the ray-traced direct light (next-event estimation)");
+        .integer("spp", 4, 1, 1 << 16,
+                 "light samples per pixel of the direct light (next-event estimation at the G-buffer's receivers, "
+                 "ray-traced shadows)");
     return s;
 }
 

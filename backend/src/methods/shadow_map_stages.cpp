@@ -100,23 +100,20 @@ Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, con
         });
 }
 
-Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
-                                        const Staged<MaterialTable>& materials) {
+Staged<ReceiverDirect> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                                          const Staged<GBuffer>& gbuffer) {
     const Params& p = job.params;
-    return job.stages.run<Accumulation>(
-        "direct", {"width", "height", "camera", "spp", "seed", "max_depth"}, {bvh.key, lights.key, materials.key},
-        [&](StageLog& log) {
-            PathTracerSettings s;
+    return job.stages.run<ReceiverDirect>(
+        "direct", {"spp", "seed", "max_depth"}, {bvh.key, lights.key, gbuffer.key}, [&](StageLog& log) {
+            ReceiverDirectSettings s;
+            s.seed = static_cast<uint64_t>(p.integer("seed"));
             s.max_depth = p.int32("max_depth");
-            s.direct_only = true;
-            const PathTracer tracer(*job.scene, *bvh, *lights, *materials, s);
-            const PinholeCamera camera(job.camera, job.width(), job.height());
-            Accumulation acc(job.width(), job.height());
-            tracer.render_pass(camera, static_cast<uint64_t>(p.integer("seed")), 0,
-                               static_cast<uint32_t>(p.integer("spp")), p.int32("threads"), acc, std::nullopt, 0,
-                               nullptr, job.cancel.get());
-            log.bytes = acc.color.size() * 32;
-            return acc;
+            s.threads = p.int32("threads");
+            ReceiverDirect d(gbuffer->receiver_count());
+            receiver_direct(*gbuffer, *bvh, *lights, s, static_cast<uint32_t>(p.integer("spp")), d, job.cancel.get());
+            log.counts["rays"] = d.rays;
+            log.bytes = d.bytes();
+            return d;
         });
 }
 
@@ -167,19 +164,19 @@ Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbu
 }
 
 Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherImages& raw,
-                       const gl::GatherImages& filtered, const Accumulation* direct_acc) {
+                       const gl::GatherImages& filtered, const ReceiverDirect* direct_at_receivers) {
     const int w = g.width, h = g.height;
     const size_t pixels = size_t(w) * h;
     const float inv_paths = vpls.light_paths > 0 ? 1.0f / float(vpls.light_paths) : 0.0f;
     std::vector<float> direct(pixels * 3), indirect(pixels * 3), unfiltered(pixels * 3), missing(pixels * 3),
         color(pixels * 3);
-    const std::vector<float> nee = direct_acc ? direct_acc->mean(direct_acc->color) : std::vector<float>();
+    const std::vector<float> nee = direct_at_receivers ? direct_at_receivers->image(g) : std::vector<float>();
     for (size_t px = 0; px < pixels; ++px) {
         const Receiver& r = g.receivers[px];
         for (int c = 0; c < 3; ++c) {
             const size_t i = 3 * px + c;
             const float weight = r.segments > 0 ? r.weight[c] * inv_paths : 0.0f;
-            direct[i] = direct_acc ? nee[i]
+            direct[i] = direct_at_receivers ? nee[i]
                                    : g.emitted[i] + weight * (filtered.shared_direct[i] + filtered.direct[i]);
             indirect[i] = weight * filtered.clamped[i];
             unfiltered[i] = weight * raw.clamped[i];
@@ -200,7 +197,7 @@ Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherIma
     frame.stats["vpl_count"] = vpls.vpls.size();
     frame.stats["light_paths"] = vpls.light_paths;
     frame.stats["gather_pairs"] = raw.pairs;
-    if (direct_acc) frame.stats["spp"] = direct_acc->samples;
+    if (direct_at_receivers) frame.stats["spp"] = direct_at_receivers->samples;
     return frame;
 }
 

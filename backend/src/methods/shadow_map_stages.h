@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "cpu/path_tracer.h"
+#include "cpu/receiver_direct.h"
 #include "cpu/vpl.h"
 #include "lights/light_sampler.h"
 #include "methods/vpl_stage.h"
@@ -45,10 +46,11 @@ std::shared_ptr<const Buffer> shadow_map_image(const gl::ShadowMapAtlas& atlas);
 // through mirrors by rays: reads width, height, camera, max_depth.
 Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials);
 
-// The direct light by next-event estimation at the camera's first non-specular hits (rays; the
-// same stage, and so the same cache entry, as ir's): reads width, height, camera, spp, seed, max_depth.
-Staged<Accumulation> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
-                                        const Staged<MaterialTable>& materials);
+// The direct light by next-event estimation at the G-buffer's receivers, with ray-traced
+// visibility (cpu/receiver_direct.h: one shadow ray a sample; the paper's classic shadow map, exact):
+// reads spp, seed, max_depth.
+Staged<ReceiverDirect> direct_light_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<LightSampler>& lights,
+                                          const Staged<GBuffer>& gbuffer);
 
 // The deferred gather of `vpls` through their shadow maps (`maps_key` identifies `atlas`): reads
 // clamp_mode, clamp (when something is clamped), max_depth, interleave, shadow_bias.
@@ -63,6 +65,6 @@ Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbu
 // The frame of a deferred VPL gather: color, direct (the NEE stage's when given, else the lights'
 // VPLs), indirect after the filter and before it, missing energy, the G-buffer's AOVs, the VPLs.
 Frame compose_gathered(const GBuffer& gbuffer, const VplSet& vpls, const gl::GatherImages& raw,
-                       const gl::GatherImages& filtered, const Accumulation* direct);
+                       const gl::GatherImages& filtered, const ReceiverDirect* direct);
 
 }  // namespace ml
