@@ -529,15 +529,11 @@ void gather(const GBuffer& g, const VplSet& set, size_t vpl_begin, size_t vpl_en
     parallel_for(tiles.count(), threads, [&](size_t tile, int thread) {
         if (cancel && cancel->load(std::memory_order_relaxed)) throw Cancelled();
         Scratch& s = scratch[thread];
-        if (!settings.split_receivers || g.spp == 1) {
-            prepare_tile(g, tiles, tile, -1, sums, s);
-            tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude);
-            store_tile(s, sums);
-            return;
-        }
-        for (int sample = 0; sample < g.spp; ++sample) {  // the tile's receivers of one sample at a time
-            prepare_tile(g, tiles, tile, sample, sums, s);
-            tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude, uint32_t(sample), uint32_t(g.spp));
+        // split: the tile's receivers of one sample at a time, each with its share of the paths
+        const int samples = settings.split_receivers ? g.spp : 1;
+        for (int sample = 0; sample < samples; ++sample) {
+            prepare_tile(g, tiles, tile, samples > 1 ? sample : -1, sums, s);
+            tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s, occlude, uint32_t(sample), uint32_t(samples));
             store_tile(s, sums);
         }
     });

@@ -88,9 +88,8 @@ Texture texel_view(GLuint buffer, size_t texels, const char* what) {
 }
 
 Texture receiver_texels(const GBuffer& g, uint64_t key) {
-    const char* what = "the receivers (7 per pixel)";
-    check_texels(g.receivers.size() * 7, what);
-    return texel_view(resident_receivers(g, key), g.receivers.size() * 7, what);
+    check_texels(g.receivers.size() * 7, "the receivers (7 per pixel)");  // before they are uploaded
+    return make_buffer_texture(GL_RGBA32F, resident_receivers(g, key));
 }
 
 }  // namespace ml::gl

@@ -177,7 +177,7 @@ Frame compose_gathered(const GBuffer& g, const VplSet& vpls, const gl::GatherIma
             const size_t i = 3 * px + c;
             const float weight = r.segments > 0 ? r.weight[c] * inv_paths : 0.0f;
             direct[i] = direct_at_receivers ? nee[i]
-                                   : g.emitted[i] + weight * (filtered.shared_direct[i] + filtered.direct[i]);
+                                            : g.emitted[i] + weight * (filtered.shared_direct[i] + filtered.direct[i]);
             indirect[i] = weight * filtered.clamped[i];
             unfiltered[i] = weight * raw.clamped[i];
             missing[i] = weight * (filtered.unclamped[i] - filtered.clamped[i]);

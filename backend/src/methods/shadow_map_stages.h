@@ -62,9 +62,9 @@ Staged<gl::GatherImages> deferred_gather_stage(RenderJob& job, const Staged<VplS
 Staged<gl::GatherImages> filter_stage(RenderJob& job, const Staged<GBuffer>& gbuffer,
                                       const Staged<gl::GatherImages>& gathered);
 
-// The frame of a deferred VPL gather: color, direct (the NEE stage's when given, else the lights'
-// VPLs), indirect after the filter and before it, missing energy, the G-buffer's AOVs, the VPLs.
+// The frame of a deferred VPL gather: color, direct (direct_light_stage's when given, else the
+// lights' VPLs), indirect after the filter and before it, missing energy, the G-buffer's AOVs, the VPLs.
 Frame compose_gathered(const GBuffer& gbuffer, const VplSet& vpls, const gl::GatherImages& raw,
-                       const gl::GatherImages& filtered, const ReceiverDirect* direct);
+                       const gl::GatherImages& filtered, const ReceiverDirect* direct_at_receivers);
 
 }  // namespace ml
