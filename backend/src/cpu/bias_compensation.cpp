@@ -3,6 +3,7 @@
 #include <map>
 #include <stdexcept>
 
+#include "core/low_discrepancy.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "cpu/path_tracer.h"
@@ -13,6 +14,7 @@ namespace {
 
 constexpr uint64_t kBiasTag = 0x42696173436F6Dull;  // "BiasCom"
 constexpr size_t kChunk = 256;                      // receivers per work item
+constexpr uint64_t kPixelShiftStream = ~uint64_t(0);  // the pixel's R2 rotation (no sample uses it)
 
 }  // namespace
 
@@ -71,11 +73,18 @@ void compensate_bias(const Scene& scene, const Bvh& bvh, const LightSampler& lig
                                                   params.specular * ((params.exponent + 2.0f) * kInvTwoPi));
                 if (!(f_max > c)) continue;
             }
+            // The pixel's receivers take turns along one R2 sequence of directions (sample s of
+            // receiver k is its point s * spp + k): the pixel's samples together cover the
+            // hemisphere evenly, so how much of it reaches the clamped region near a corner is
+            // stratified, not a coin toss per sample.
+            const size_t pixel = ri / size_t(g.spp);
+            const uint64_t k = ri % size_t(g.spp);
+            const vec2 shift = Rng(hash_combine(settings.seed ^ kBiasTag, pixel), kPixelShiftStream).uniform2();
             double* out = &sums.sum[3 * ri];
             for (uint32_t s = first; s < first + count; ++s) {
                 Rng rng(hash_combine(settings.seed ^ kBiasTag, ri), s);
                 const float u_lobe = rng.uniform();
-                const vec2 u = rng.uniform2();
+                const vec2 u = r2_point(uint64_t(s) * uint64_t(g.spp) + k, shift);
                 const auto bs = bsdf.sample(wo_local, u, u_lobe);
                 if (!bs || bs->delta) continue;
                 const vec3 wi = frame.to_world(bs->wi);

@@ -39,7 +39,8 @@ struct BiasSums {
 };
 
 // Adds samples [sums.samples, sums.samples + count) of every receiver. Receiver i, sample s draws
-// from Rng(hash(seed, i), s): bit-identical at any thread count and split into passes.
+// from Rng(hash(seed, i), s), its direction from its pixel's R2 sequence: bit-identical at any
+// thread count and split into passes.
 void compensate_bias(const Scene& scene, const Bvh& bvh, const LightSampler& lights, const MaterialTable& materials,
                      const GBuffer& gbuffer, const BiasCompensationSettings& settings, uint32_t count, BiasSums& sums,
                      const std::atomic<bool>* cancel = nullptr);

@@ -82,7 +82,10 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
         }
         const vec3 origin = offset(sp.position, ng);
 
-        // Next-event estimation: a light point, its MIS weight against BSDF sampling.
+        // Next-event estimation: a light point, its MIS weight against BSDF sampling. A direct_only
+        // path at a Lambertian vertex takes the light sample alone: BSDF sampling would trace one more
+        // ray only to find the light again, a technique that wins only for glossy lobes.
+        const bool light_only = settings_.direct_only && !bsdf.params().has_glossy() && !bsdf.is_delta();
         if (!bsdf.is_delta()) {
             const float u_select = rng.uniform();
             vec2 u_light = rng.uniform2();  // drawn either way: later dimensions stay where they were
@@ -97,7 +100,8 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
                     const bool blocked = bvh_.occluded(shadow);
                     vec3 contribution(0.0f);
                     if (!blocked) {
-                        const float weight = ls->delta ? 1.0f : power_heuristic(ls->pdf, bsdf.pdf(wo_local, wi_local));
+                        const float weight =
+                            ls->delta || light_only ? 1.0f : power_heuristic(ls->pdf, bsdf.pdf(wo_local, wi_local));
                         contribution = beta * f * (std::abs(wi_local.z) * weight / ls->pdf) * ls->radiance;
                         result += contribution;
                     }
@@ -108,6 +112,8 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
                 }
             }
         }
+
+        if (light_only) break;
 
         // Continue by BSDF sampling.
         const float u_lobe = rng.uniform();

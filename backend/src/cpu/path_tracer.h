@@ -2,7 +2,8 @@
 // The reference path tracer: next-event estimation and BSDF sampling combined by multiple
 // importance sampling (power heuristic, Veach 1997 ch. 9), Russian roulette, Mitsuba's max_depth
 // convention. With `direct_only` it stops after the direct light of the first non-specular vertex
-// (camera paths pass through mirrors): the `direct` method, and the direct part of every VPL method.
+// (camera paths pass through mirrors): the `direct` method, and the direct part of every VPL method;
+// there a Lambertian vertex takes its light sample alone, and only a glossy one adds MIS.
 #include <atomic>
 #include <cstdint>
 #include <optional>
