@@ -305,6 +305,46 @@ TEST(Sampling, R2PrefixesAreStratified) {
     EXPECT_LT(r2_point((uint64_t(1) << 40) - 1, vec2(0.9999999f)).x, 1.0f);
 }
 
+// A pixel's Sobol' (0,2)-points: each, under its random scramble, uniform over the square ...
+TEST(Sampling, Sobol02PointUnderARandomScrambleIsUniform) {
+    chi2::RectTest t;
+    t.lo = vec2(0.0f);
+    t.hi = vec2(1.0f);
+    const chi2::Result r = chi2::test_rect(
+        [](Rng& g) {
+            const uint32_t s = g.next_u32() % 4096;
+            const uint32_t a = g.next_u32();
+            return std::optional(sobol02_point(s, uvec2(a, g.next_u32())));
+        },
+        [](vec2) { return 1.0; }, t);
+    log_result("Sobol (0,2) point, random scramble", r);
+    EXPECT_TRUE(r.passed(kAlpha)) << r.report;
+}
+
+// ... and every prefix of 2^m points a (0,m,2)-net, scrambled or not: exactly one point in each box
+// 2^-a x 2^-b with a + b = m (a progressive render's first 2^m samples, wherever it stopped before).
+TEST(Sampling, Sobol02PrefixesAreNets) {
+    Rng scrambles(11, 0);
+    for (int trial = 0; trial < 20; ++trial) {
+        const uint32_t a0 = trial == 0 ? 0u : scrambles.next_u32();
+        const uvec2 scramble(a0, trial == 0 ? 0u : scrambles.next_u32());
+        for (int m = 0; m <= 10; ++m) {
+            const uint32_t n = 1u << m;
+            for (uint32_t start = 0; start < 3 * n; start += n)  // also the second and third blocks of 2^m
+                for (int a = 0; a <= m; ++a) {
+                    const uint32_t cols = 1u << a, rows = 1u << (m - a);
+                    std::vector<int> cells(n, 0);
+                    for (uint32_t s = start; s < start + n; ++s) {
+                        const vec2 u = sobol02_point(s, scramble);
+                        ASSERT_TRUE(u.x >= 0.0f && u.x < 1.0f && u.y >= 0.0f && u.y < 1.0f);
+                        ++cells[size_t(uint32_t(u.y * rows)) * cols + uint32_t(u.x * cols)];
+                    }
+                    for (int c : cells) ASSERT_EQ(c, 1) << "m " << m << ", boxes " << cols << " x " << rows;
+                }
+        }
+    }
+}
+
 TEST(AliasTable, Chi2AgainstWeights) {
     std::vector<float> mixed;
     Rng rng(7);

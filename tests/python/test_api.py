@@ -85,8 +85,9 @@ def test_camera_parameter_moves_the_view(cornell: ml.Session) -> None:
     closer = dict(camera, eye=[camera["eye"][0], camera["eye"][1], camera["eye"][2] + 0.5])
     a = cornell.render("pt", width=16, height=16, spp=2).buffers["depth"]
     b = cornell.render("pt", width=16, height=16, spp=2, camera=closer).buffers["depth"]
-    # the back wall at the centre comes 0.5 m closer
-    assert abs(float(a[8, 8, 0] - b[8, 8, 0]) - 0.5) < 1e-3
+    # the back wall comes 0.5 m closer (a pixel right of the centre: the nearer view's tall box
+    # reaches the centre column, which its two stratified samples then straddle)
+    assert abs(float(a[8, 11, 0] - b[8, 11, 0]) - 0.5) < 1e-3
 
 
 def test_stages_rerun_only_what_a_parameter_touches(cornell_path) -> None:

@@ -26,16 +26,19 @@ def blocks(image: np.ndarray, b: int = 4) -> np.ndarray:
 
 
 class Reference:
-    """A pt reference of 2 x `spp` samples per pixel, with the variance of its block means (from the
-    difference of its two independent halves)."""
+    """A pt reference of 2 x `spp` samples per pixel, with the variance of its block means from the
+    spread of its 8 independent parts: 7 degrees of freedom, where two halves give one, and a z of
+    one degree of freedom has no finite variance (a block whose halves agree by chance divides by ~0)."""
+
+    PARTS = 8
 
     def __init__(self, session: ml.Session, spp: int = 2048, **params) -> None:
-        a = session.render("pt", width=W, height=H, spp=spp, seed=101, **params).image.astype(np.float64)
-        b = session.render("pt", width=W, height=H, spp=spp, seed=102, **params).image.astype(np.float64)
-        self.image = 0.5 * (a + b)
+        parts = [session.render("pt", width=W, height=H, spp=2 * spp // self.PARTS, seed=101 + i,
+                                **params).image.astype(np.float64) for i in range(self.PARTS)]
+        self.image = np.mean(parts, axis=0)
         self.blocks = blocks(self.image)
-        self.block_var = (blocks(a) - blocks(b)) ** 2 / 4.0
-        self.mean_var = (a.mean() - b.mean()) ** 2 / 4.0
+        self.block_var = np.var([blocks(p) for p in parts], axis=0, ddof=1) / self.PARTS
+        self.mean_var = float(np.var([p.mean() for p in parts], ddof=1)) / self.PARTS
 
 
 def agreement(runs: list[np.ndarray], ref: Reference) -> tuple[float, float]:
@@ -109,10 +112,12 @@ def test_unclamped_ir_converges_to_pt(scene: str, light_vpls: bool, cornell: ml.
                                       cornell_ref: Reference) -> None:
     session = cornell if scene == "cornell-box" else ml.Session(str(SCENES / f"{scene}.gltf"))
     ref = cornell_ref if scene == "cornell-box" else Reference(session, spp=1024)
+    # Twelve runs: unclamped VPLs near a corner are heavy-tailed, and a few runs that happen to
+    # agree understate a block's variance (six gave one block z = -7 where twelve give -1.9).
     runs = [
         session.render("ir", width=W, height=H, vpls=4096, clamp_mode="none", light_vpls=light_vpls, spp=512,
                        gather_spp=4, sequence="random", seed=seed).image
-        for seed in range(6)
+        for seed in range(12)
     ]
     z2, z = agreement(runs, ref)
     assert z2 < 3.0 and abs(z) < 3.5, (z2, z)

@@ -12,6 +12,7 @@ namespace ml {
 using glm::ivec2;
 using glm::mat3;
 using glm::mat4;
+using glm::uvec2;
 using glm::uvec3;
 using glm::vec2;
 using glm::vec3;

@@ -8,6 +8,7 @@ namespace ml {
 namespace {
 
 constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": the pixel's R2 rotation
+constexpr uint64_t kJitterShiftStream = 0x536f626f6c787221ull;  // "Sobolxr!": its (0,2)-sequence's scramble
 
 }  // namespace
 
@@ -156,10 +157,13 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                 const size_t pixel = size_t(y) * acc.width + x;
                 const uint64_t pixel_seed = hash_combine(seed, pixel);
                 const vec2 shift = Rng(pixel_seed, kLightShiftStream).uniform2();
+                Rng scrambles(pixel_seed, kJitterShiftStream);
+                const uvec2 scramble(scrambles.next_u32(), scrambles.next_u32());
                 const bool traced = trace_pixel && trace_pixel->x == x && trace_pixel->y == y;
                 for (uint32_t s = first_sample; s < first_sample + count; ++s) {
                     Rng rng(pixel_seed, s);
-                    const vec2 jitter = rng.uniform2();
+                    rng.uniform2();  // where the jitter was drawn: the path's numbers stay as they were
+                    const vec2 jitter = sobol02_point(s, scramble);
                     FirstHit first;
                     PathTrace* trace = nullptr;
                     if (traced && traces && s < uint32_t(trace_paths)) trace = &traces->emplace_back();

@@ -62,9 +62,9 @@ public:
                   const vec2* first_light = nullptr) const;
 
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
-    // `threads` threads. Pixel (x, y), sample s draws from Rng(hash(seed, pixel), s), and its first
-    // light sample is point s of the pixel's R2 sequence: bit-identical for any thread count and any
-    // split into passes.
+    // `threads` threads. Pixel (x, y), sample s draws from Rng(hash(seed, pixel), s); its position in
+    // the pixel is point s of the pixel's Sobol' (0,2)-sequence and its first light sample point s of
+    // the pixel's R2 sequence: bit-identical for any thread count and any split into passes.
     void render_pass(const PinholeCamera& camera, uint64_t seed, uint32_t first_sample, uint32_t count, int threads,
                      Accumulation& acc, std::optional<ivec2> trace_pixel, int trace_paths,
                      std::vector<PathTrace>* traces, const std::atomic<bool>* cancel) const;

@@ -6,6 +6,7 @@
 #include <span>
 #include <stdexcept>
 
+#include "core/low_discrepancy.h"
 #include "core/parallel.h"
 #include "core/rng.h"
 #include "pipeline/method.h"
@@ -413,13 +414,13 @@ GBuffer make_gbuffer(const Scene& scene, const Bvh& bvh, const MaterialTable& ma
         const int y = int(row);
         for (int x = 0; x < g.width; ++x) {
             const size_t pixel = size_t(y) * g.width + x;
+            // The pixel's receivers: its Sobol' (0,2)-sequence under a scramble of its own, so that
+            // they are stratified over the pixel (8 receivers: one in each 1/8 box of every shape).
+            Rng scrambles(hash_combine(seed ^ kJitterTag, pixel), 0);
+            const uvec2 scramble(scrambles.next_u32(), scrambles.next_u32());
             vec3 emitted(0.0f);
             for (int s = 0; s < g.spp; ++s) {
-                vec2 jitter(0.5f);
-                if (g.spp > 1) {
-                    Rng rng(hash_combine(seed ^ kJitterTag, pixel), uint64_t(s));
-                    jitter = rng.uniform2();
-                }
+                const vec2 jitter = g.spp > 1 ? sobol02_point(uint32_t(s), scramble) : vec2(0.5f);
                 Ray ray = camera.ray(x + jitter.x, y + jitter.y);
                 vec3 weight(sample_weight);
                 Receiver& r = g.receivers[pixel * g.spp + s];

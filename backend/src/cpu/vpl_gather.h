@@ -53,7 +53,8 @@ struct GBuffer {
     size_t bytes() const;
 };
 
-// spp == 1: the pixel centre (as a rasterised G-buffer); otherwise jittered in the pixel.
+// spp == 1: the pixel centre (as a rasterised G-buffer); otherwise stratified over the pixel (its
+// scrambled Sobol' (0,2)-sequence, core/low_discrepancy.h).
 // `first_hits` (spp 1 only): the camera rays' first hits per pixel, e.g. rasterised
 // (gl/raster_hits.h), used in place of tracing them; the paths continue through mirrors by rays.
 GBuffer make_gbuffer(const Scene& scene, const Bvh& bvh, const MaterialTable& materials, const PinholeCamera& camera,

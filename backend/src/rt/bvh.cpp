@@ -138,7 +138,7 @@ void Bvh::occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const
     if (rays.size() != occluded.size()) throw std::invalid_argument("Bvh::occluded: size mismatch");
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     constexpr size_t kChunk = 256;
     RTCRay batch[kChunk];
     for (size_t start = 0; start < rays.size(); start += kChunk) {
