@@ -466,7 +466,7 @@ TEST(VplGather, VplsOnTheReceiversGiveNoNonFiniteSum) {
         GatherSums sums(g.receiver_count());
         gather(g, set, 0, set.vpls.size(), bvh, gs, sums);
         for (double x : sums.clamped) ASSERT_TRUE(std::isfinite(x)) << to_string(mode);
-        for (double x : sums.unclamped) ASSERT_TRUE(std::isfinite(x)) << to_string(mode);
+        for (double x : sums.missing) ASSERT_TRUE(std::isfinite(x)) << to_string(mode);
     }
 }
 
@@ -506,13 +506,14 @@ TEST(VplGather, BitIdenticalAtAnyThreadCountAndBatchSplit) {
     double total = 0.0, lost = 0.0;
     for (size_t i = 0; i < runs[0].clamped.size(); ++i) {
         total += runs[0].clamped[i];
-        lost += runs[0].unclamped[i] - runs[0].clamped[i];
+        lost += runs[0].missing[i];
+        EXPECT_GE(runs[0].missing[i], 0.0);  // clamping only ever removes energy
     }
     EXPECT_GT(total, 0.0);
-    EXPECT_GE(lost, 0.0);  // clamping only ever removes energy
+    EXPECT_GT(lost, 0.0);  // and here it does
     for (size_t k = 1; k < runs.size(); ++k) {
         EXPECT_EQ(runs[k].clamped, runs[0].clamped) << "run " << k;
-        EXPECT_EQ(runs[k].unclamped, runs[0].unclamped) << "run " << k;
+        EXPECT_EQ(runs[k].missing, runs[0].missing) << "run " << k;
         EXPECT_EQ(runs[k].rays, runs[0].rays);
     }
 

@@ -1,6 +1,7 @@
 #include "cpu/vpl_gather.h"
 
 #include <chrono>
+#include <cstring>
 #include <ctime>
 #include <limits>
 #include <span>
@@ -40,17 +41,18 @@ void tile_receivers(const GBuffer& g, const Tiles& tiles, size_t tile, int sampl
 }
 
 // The tile's receivers as structure-of-arrays (the vectorised pass reads them), and every pair's
-// contribution for the VPL at hand, unclamped and clamped.
+// contribution for the VPL at hand, clamped, and what the clamp took off it (zero mostly).
 struct TileSoa {
+    static constexpr size_t kLanes = 8;  // the widest pass's; the arrays are padded to a multiple
     enum Column { px, py, pz, ox, oy, oz, nsx, nsy, nsz, ngx, ngy, ngz, kr, kg, kb, lum_weight, segments, kInputs };
-    enum Output { ur, ug, ub, cr, cg, cb, kOutputs };
+    enum Output { cr, cg, cb, mr, mg, mb, kOutputs };
     std::vector<float> in[kInputs];
     std::vector<float> out[kOutputs];
     std::vector<int32_t> ok;
     std::vector<uint32_t> glossy;  // the receivers (tile index k) with a glossy lobe
 
     void reserve(size_t n) {
-        n = (n + 3) / 4 * 4;  // padded for the 4-wide pass
+        n = (n + kLanes - 1) / kLanes * kLanes;
         for (auto& c : in) c.resize(n);
         for (auto& c : out) c.resize(n);
         ok.resize(n);
@@ -62,14 +64,12 @@ struct TileSoa {
 struct Scratch {
     std::vector<uint32_t> receivers;
     TileSoa soa;
-    std::vector<Ray> rays;            // one VPL's shadow rays to the tile's receivers
+    std::vector<OcclusionRay> rays;   // one VPL's shadow rays to the tile's receivers, traced in place
     std::vector<uint32_t> ray_owner;  // the receiver (tile index k) of each ray
-    std::vector<uint8_t> occluded;
-    std::vector<double> direct, clamped, unclamped;  // the tile's sums, 3 per receiver
+    std::vector<double> direct, clamped, missing;  // the tile's sums, 3 per receiver
     uint64_t pairs = 0, rays_traced = 0;
 
-    explicit Scratch(size_t n)
-        : rays(n), ray_owner(n), occluded(n), direct(3 * n), clamped(3 * n), unclamped(3 * n) {
+    explicit Scratch(size_t n) : rays(n), ray_owner(n), direct(3 * n), clamped(3 * n), missing(3 * n) {
         receivers.reserve(n);
         soa.reserve(n);
     }
@@ -179,10 +179,10 @@ void prepare_tile(const GBuffer& g, const Tiles& tiles, size_t tile, int sample,
         for (int c = 0; c < 3; ++c) {
             s.direct[3 * k + c] = sums.direct[3 * ri + c];
             s.clamped[3 * k + c] = sums.clamped[3 * ri + c];
-            s.unclamped[3 * k + c] = sums.unclamped[3 * ri + c];
+            s.missing[3 * k + c] = sums.missing[3 * ri + c];
         }
     }
-    for (size_t k = s.receivers.size(); k % 4 != 0; ++k) {  // padding: never passes (ns.d = 0)
+    for (size_t k = s.receivers.size(); k % TileSoa::kLanes != 0; ++k) {  // padding: never passes (ns.d = 0)
         for (int c = 0; c < TileSoa::kInputs; ++c) t.in[c][k] = 0.0f;
         t.in[TileSoa::segments][k] = kInfinity;
     }
@@ -194,70 +194,103 @@ void store_tile(const Scratch& s, GatherSums& sums) {
         for (int c = 0; c < 3; ++c) {
             sums.direct[3 * ri + c] = s.direct[3 * k + c];
             sums.clamped[3 * ri + c] = s.clamped[3 * k + c];
-            sums.unclamped[3 * ri + c] = s.unclamped[3 * k + c];
+            sums.missing[3 * ri + c] = s.missing[3 * k + c];
         }
     }
 }
 
-// Four lanes of the vectorised pass (GCC/Clang vector extensions: SSE on any x86-64, NEON on ARM).
+// The lanes of the vectorised pass (GCC/Clang vector extensions): 4 (SSE, any x86-64; NEON on ARM)
+// or 8 (AVX2, where the CPU has it). The same IEEE operations per lane at either width (no FMA is
+// enabled, so none is contracted): both agree with the scalar path to the bit.
+// The helpers are always inlined: their vectors never cross a call, whose ABI would differ without
+// AVX (GCC's -Wpsabi note, which it gives at the end of the file, hence no pop).
+#pragma GCC diagnostic ignored "-Wpsabi"
 using f4 = float __attribute__((vector_size(16)));
 using i4 = int32_t __attribute__((vector_size(16)));
-using f4u = float __attribute__((vector_size(16), aligned(4), may_alias));  // unaligned loads and stores
-using i4u = int32_t __attribute__((vector_size(16), aligned(4), may_alias));
-inline f4 load4(const float* p) { return *reinterpret_cast<const f4u*>(p); }
-inline void store4(float* p, f4 v) { *reinterpret_cast<f4u*>(p) = v; }
-inline f4 splat(float x) { return f4{x, x, x, x}; }
-inline f4 min4(f4 a, f4 b) { return a < b ? a : b; }
+using f8 = float __attribute__((vector_size(32)));
+using i8 = int32_t __attribute__((vector_size(32)));
+template <class F>
+[[gnu::always_inline]] inline F load(const float* p) {
+    F v;
+    std::memcpy(&v, p, sizeof(F));
+    return v;
+}
+template <class V>
+[[gnu::always_inline]] inline void store(void* p, V v) {
+    std::memcpy(p, &v, sizeof(V));
+}
+template <class F>
+[[gnu::always_inline]] inline F splat(float x) {
+    return F{} + x;
+}
+template <class F>
+[[gnu::always_inline]] inline F min_lanes(F a, F b) {
+    return a < b ? a : b;
+}
 
-// The vectorised pass: a diffuse (or area-light) VPL against diffuse receivers, four pairs at a
-// time without a branch, with the arithmetic of pair_terms_of and the clamp functions (same
+// The vectorised pass: a diffuse (or area-light) VPL against diffuse receivers, a vector of pairs
+// at a time without a branch, with the arithmetic of pair_terms_of and the clamp functions (same
 // operations in the same order, so the scalar and vector paths agree to the bit). The SoA arrays
-// are padded to a multiple of four with receivers that never pass.
-template <ClampMode M>
-void diffuse_pass(TileSoa& t, size_t n, const Vpl& v, float c, float contribution_scale, int max_depth) {
-    const f4 vx = splat(v.position.x), vy = splat(v.position.y), vz = splat(v.position.z);
-    const f4 nx = splat(v.normal.x), ny = splat(v.normal.y), nz = splat(v.normal.z);
-    const f4 ir = splat(v.intensity.x), ig = splat(v.intensity.y), ib = splat(v.intensity.z);
-    const f4 max_segments = splat(float(max_depth - 1 - int(v.bounce)));
-    const f4 cc = splat(c), c2 = splat(c * c), zero = splat(0.0f), one = splat(1.0f);
-    const f4 big = splat(std::numeric_limits<float>::max());
-    const f4 scale = splat(contribution_scale);
-    auto in = [&](int column, size_t k) { return load4(t.in[column].data() + k); };
-    for (size_t k = 0; k < n; k += 4) {
-        const f4 dx = vx - in(TileSoa::px, k), dy = vy - in(TileSoa::py, k), dz = vz - in(TileSoa::pz, k);
-        const f4 d2 = dx * dx + dy * dy + dz * dz;
-        const f4 ns_d = dx * in(TileSoa::nsx, k) + dy * in(TileSoa::nsy, k) + dz * in(TileSoa::nsz, k);
-        const f4 np_d = -(dx * nx + dy * ny + dz * nz);
-        const f4 ng_d = dx * in(TileSoa::ngx, k) + dy * in(TileSoa::ngy, k) + dz * in(TileSoa::ngz, k);
-        const f4 G = ns_d * np_d / (d2 * d2);
-        const f4 kr = in(TileSoa::kr, k), kg = in(TileSoa::kg, k), kb = in(TileSoa::kb, k);
-        const f4 ur = ir * kr * G, ug = ig * kg * G, ub = ib * kb * G;
-        f4 cr = ur, cg = ug, cb = ub;
+// are padded to a multiple of the lanes with receivers that never pass.
+template <ClampMode M, class F>
+[[gnu::always_inline]] inline void diffuse_lanes(TileSoa& t, size_t n, const Vpl& v, float c, float contribution_scale,
+                                                int max_depth) {
+    constexpr size_t W = sizeof(F) / sizeof(float);
+    const F vx = splat<F>(v.position.x), vy = splat<F>(v.position.y), vz = splat<F>(v.position.z);
+    const F nx = splat<F>(v.normal.x), ny = splat<F>(v.normal.y), nz = splat<F>(v.normal.z);
+    const F ir = splat<F>(v.intensity.x), ig = splat<F>(v.intensity.y), ib = splat<F>(v.intensity.z);
+    const F max_segments = splat<F>(float(max_depth - 1 - int(v.bounce)));
+    const F cc = splat<F>(c), c2 = splat<F>(c * c), zero = splat<F>(0.0f), one = splat<F>(1.0f);
+    const F big = splat<F>(std::numeric_limits<float>::max());
+    const F scale = splat<F>(contribution_scale);
+    auto in = [&](int column, size_t k) [[gnu::always_inline]] { return load<F>(t.in[column].data() + k); };
+    for (size_t k = 0; k < n; k += W) {
+        const F dx = vx - in(TileSoa::px, k), dy = vy - in(TileSoa::py, k), dz = vz - in(TileSoa::pz, k);
+        const F d2 = dx * dx + dy * dy + dz * dz;
+        const F ns_d = dx * in(TileSoa::nsx, k) + dy * in(TileSoa::nsy, k) + dz * in(TileSoa::nsz, k);
+        const F np_d = -(dx * nx + dy * ny + dz * nz);
+        const F ng_d = dx * in(TileSoa::ngx, k) + dy * in(TileSoa::ngy, k) + dz * in(TileSoa::ngz, k);
+        const F G = ns_d * np_d / (d2 * d2);
+        const F kr = in(TileSoa::kr, k), kg = in(TileSoa::kg, k), kb = in(TileSoa::kb, k);
+        const F ur = ir * kr * G, ug = ig * kg * G, ub = ib * kb * G;
+        F cr = ur, cg = ug, cb = ub;
         if constexpr (M == ClampMode::geometry) {
-            const f4 gc = min4(G, cc);
+            const F gc = min_lanes(G, cc);
             cr = ir * kr * gc, cg = ig * kg * gc, cb = ib * kb * gc;
         } else if constexpr (M == ClampMode::distance) {
-            const f4 gd = d2 >= c2 ? G : G * (d2 / c2);
+            const F gd = d2 >= c2 ? G : G * (d2 / c2);
             cr = ir * kr * gd, cg = ig * kg * gd, cb = ib * kb * gd;
         } else if constexpr (M == ClampMode::brdf) {
-            cr = ir * min4(kr, cc) * G, cg = ig * min4(kg, cc) * G, cb = ib * min4(kb, cc) * G;
+            cr = ir * min_lanes(kr, cc) * G, cg = ig * min_lanes(kg, cc) * G, cb = ib * min_lanes(kb, cc) * G;
         } else if constexpr (M == ClampMode::contribution) {
-            const f4 added = (splat(0.2126f) * ur + splat(0.7152f) * ug + splat(0.0722f) * ub) *
-                             (scale * in(TileSoa::lum_weight, k));
-            const f4 f = added > cc ? cc / added : one;
+            const F added = (splat<F>(0.2126f) * ur + splat<F>(0.7152f) * ug + splat<F>(0.0722f) * ub) *
+                            (scale * in(TileSoa::lum_weight, k));
+            const F f = added > cc ? cc / added : one;
             cr = ur * f, cg = ug * f, cb = ub * f;
         }
-        store4(t.out[TileSoa::ur].data() + k, ur);
-        store4(t.out[TileSoa::ug].data() + k, ug);
-        store4(t.out[TileSoa::ub].data() + k, ub);
-        store4(t.out[TileSoa::cr].data() + k, cr);
-        store4(t.out[TileSoa::cg].data() + k, cg);
-        store4(t.out[TileSoa::cb].data() + k, cb);
+        store(t.out[TileSoa::cr].data() + k, cr);
+        store(t.out[TileSoa::cg].data() + k, cg);
+        store(t.out[TileSoa::cb].data() + k, cb);
+        store(t.out[TileSoa::mr].data() + k, ur - cr);
+        store(t.out[TileSoa::mg].data() + k, ug - cg);
+        store(t.out[TileSoa::mb].data() + k, ub - cb);
         // Facing both ways, within max_depth, finite (d -> 0: never a NaN or an overflow).
-        const i4 ok = (np_d > zero) & (ng_d > zero) & (ns_d > zero) & (in(TileSoa::segments, k) <= max_segments) &
-                      (G <= big) & (ur <= big) & (ug <= big) & (ub <= big);
-        *reinterpret_cast<i4u*>(t.ok.data() + k) = ok;
+        const auto ok = (np_d > zero) & (ng_d > zero) & (ns_d > zero) & (in(TileSoa::segments, k) <= max_segments) &
+                        (G <= big) & (ur <= big) & (ug <= big) & (ub <= big);
+        store(t.ok.data() + k, ok);
     }
+}
+
+template <ClampMode M>
+[[gnu::target("avx2")]] void diffuse_pass_avx2(TileSoa& t, size_t n, const Vpl& v, float c, float scale, int max_depth) {
+    diffuse_lanes<M, f8>(t, n, v, c, scale, max_depth);
+}
+
+template <ClampMode M>
+void diffuse_pass(TileSoa& t, size_t n, const Vpl& v, float c, float scale, int max_depth) {
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    if (avx2) diffuse_pass_avx2<M>(t, n, v, c, scale, max_depth);
+    else diffuse_lanes<M, f4>(t, n, v, c, scale, max_depth);
 }
 
 // One pair by pair_terms_of, into the tile's outputs; false when it does not contribute.
@@ -277,8 +310,8 @@ inline bool scalar_pair(const GBuffer& g, const Vpl& v, const PairContext& c, co
     }
     TileSoa& t = s.soa;
     for (int ch = 0; ch < 3; ++ch) {
-        t.out[TileSoa::ur + ch][k] = full[ch];
         t.out[TileSoa::cr + ch][k] = clamped[ch];
+        t.out[TileSoa::mr + ch][k] = full[ch] - clamped[ch];
     }
     return true;
 }
@@ -303,23 +336,30 @@ size_t surface_pairs(const GBuffer& g, const Vpl& v, const PairContext& c, const
             diffuse_pass<ClampMode::contribution>(t, n, v, cc, scale, settings.max_depth);
             break;
     }
-    Ray scratch_ray;
+    Ray unused;
     if (v.kind == VplKind::glossy) {
         for (size_t k = 0; k < n; ++k)
-            if (t.ok[k]) t.ok[k] = scalar_pair<E>(g, v, c, settings.clamp, k, s, scratch_ray) ? -1 : 0;
+            if (t.ok[k]) t.ok[k] = scalar_pair<E>(g, v, c, settings.clamp, k, s, unused) ? -1 : 0;
     } else {
         for (uint32_t k : t.glossy)
-            if (t.ok[k]) t.ok[k] = scalar_pair<E>(g, v, c, settings.clamp, k, s, scratch_ray) ? -1 : 0;
+            if (t.ok[k]) t.ok[k] = scalar_pair<E>(g, v, c, settings.clamp, k, s, unused) ? -1 : 0;
     }
     const float* ox = t.in[TileSoa::ox].data();
     const float* oy = t.in[TileSoa::oy].data();
     const float* oz = t.in[TileSoa::oz].data();
+    // Lanes that fail come in runs (a VPL faces a wall's receivers or it does not): a vector's
+    // worth of them is skipped whole.
     size_t m = 0;
-    for (size_t k = 0; k < n; ++k) {
-        const vec3 origin(ox[k], oy[k], oz[k]);
-        s.rays[m] = {origin, v.target - origin, kShadowTmax};
-        s.ray_owner[m] = static_cast<uint32_t>(k);
-        m += t.ok[k] & 1;
+    for (size_t k0 = 0; k0 < n; k0 += TileSoa::kLanes) {
+        int32_t any = 0;
+        for (size_t k = k0; k < k0 + TileSoa::kLanes; ++k) any |= t.ok[k];
+        if (!any) continue;
+        for (size_t k = k0; k < std::min(n, k0 + TileSoa::kLanes); ++k) {
+            const vec3 origin(ox[k], oy[k], oz[k]);
+            s.rays[m].set(origin, v.target - origin, kShadowTmax);
+            s.ray_owner[m] = static_cast<uint32_t>(k);
+            m += t.ok[k] & 1;
+        }
     }
     return m;
 }
@@ -329,16 +369,18 @@ template <VplEmitter E>
 size_t scalar_pairs(const GBuffer& g, const Vpl& v, const PairContext& c, const ClampSettings& clamp, Scratch& s) {
     const size_t n = s.receivers.size();
     size_t m = 0;
+    Ray ray;
     for (size_t k = 0; k < n; ++k) {
-        if (!scalar_pair<E>(g, v, c, clamp, k, s, s.rays[m])) continue;
+        if (!scalar_pair<E>(g, v, c, clamp, k, s, ray)) continue;
+        s.rays[m].set(ray.origin, ray.direction, ray.tmax);
         s.ray_owner[m++] = static_cast<uint32_t>(k);
     }
     return m;
 }
 
 // Every VPL of [begin, end) against the tile (with `paths` > 1: those of light paths p = path
-// (mod paths)): its pairs, their shadow rays in one stream call (`occlude(rays, occluded)`), and the
-// unoccluded contributions into the tile's sums.
+// (mod paths)): its pairs, their shadow rays in one stream call (`occlude(rays)`, in place), and
+// the unoccluded contributions into the tile's sums.
 template <class Occlude>
 void tile_gather(const GBuffer& g, const VplSet& set, const Lobes& lobes, size_t begin, size_t end,
                  const GatherSettings& settings, Scratch& s, Occlude&& occlude, uint32_t path = 0,
@@ -363,20 +405,23 @@ void tile_gather(const GBuffer& g, const VplSet& set, const Lobes& lobes, size_t
                 break;
         }
         if (m == 0) continue;
-        occlude(std::span<const Ray>(s.rays.data(), m), std::span<uint8_t>(s.occluded.data(), m));
+        occlude(std::span<OcclusionRay>(s.rays.data(), m));
         s.rays_traced += m;
         double* sum = v.bounce == 0 ? s.direct.data() : s.clamped.data();
-        const bool full = v.bounce > 0;
+        const bool clamped = v.bounce > 0 && settings.clamp.mode != ClampMode::none;
         for (size_t j = 0; j < m; ++j) {
-            if (s.occluded[j]) continue;
+            if (s.rays[j].blocked()) continue;
             const uint32_t k = s.ray_owner[j];
             sum[3 * k + 0] += t.out[TileSoa::cr][k];
             sum[3 * k + 1] += t.out[TileSoa::cg][k];
             sum[3 * k + 2] += t.out[TileSoa::cb][k];
-            if (full) {
-                s.unclamped[3 * k + 0] += t.out[TileSoa::ur][k];
-                s.unclamped[3 * k + 1] += t.out[TileSoa::ug][k];
-                s.unclamped[3 * k + 2] += t.out[TileSoa::ub][k];
+            if (!clamped) continue;
+            // the missing energy: non-zero only where the clamp acted, a few pairs in a thousand
+            const float mr = t.out[TileSoa::mr][k], mg = t.out[TileSoa::mg][k], mb = t.out[TileSoa::mb][k];
+            if (mr != 0.0f || mg != 0.0f || mb != 0.0f) {
+                s.missing[3 * k + 0] += mr;
+                s.missing[3 * k + 1] += mg;
+                s.missing[3 * k + 2] += mb;
             }
         }
     }
@@ -523,9 +568,8 @@ void gather(const GBuffer& g, const VplSet& set, size_t vpl_begin, size_t vpl_en
     std::vector<Scratch> scratch;
     scratch.reserve(threads);
     for (int i = 0; i < threads; ++i) scratch.emplace_back(tile_capacity(g));
-    auto occlude = [&](std::span<const Ray> rays, std::span<uint8_t> occluded) {
-        if (settings.visibility) bvh.occluded(rays, occluded);
-        else std::fill(occluded.begin(), occluded.end(), uint8_t(0));
+    auto occlude = [&](std::span<OcclusionRay> rays) {
+        if (settings.visibility) bvh.occluded(rays);  // else every ray stays unblocked
     };
     parallel_for(tiles.count(), threads, [&](size_t tile, int thread) {
         if (cancel && cancel->load(std::memory_order_relaxed)) throw Cancelled();
@@ -560,7 +604,7 @@ GatherCeiling measure_gather_ceiling(const GBuffer& g, const VplSet& set, size_t
 
     // The rays, tile by tile, in the stream calls the gather makes.
     struct TileRays {
-        std::vector<Ray> rays;
+        std::vector<OcclusionRay> rays;
         std::vector<uint32_t> batch_ends;
     };
     std::vector<TileRays> stored(tiles.count());
@@ -573,10 +617,9 @@ GatherCeiling measure_gather_ceiling(const GBuffer& g, const VplSet& set, size_t
             TileRays& mine = stored[tile];
             prepare_tile(g, tiles, tile, -1, scratch_sums, s);
             tile_gather(g, set, lobes, vpl_begin, vpl_end, settings, s,
-                        [&](std::span<const Ray> rays, std::span<uint8_t> occluded) {
+                        [&](std::span<OcclusionRay> rays) {
                             mine.rays.insert(mine.rays.end(), rays.begin(), rays.end());
                             mine.batch_ends.push_back(static_cast<uint32_t>(mine.rays.size()));
-                            std::fill(occluded.begin(), occluded.end(), uint8_t(0));
                         });
         });
     }
@@ -604,20 +647,22 @@ GatherCeiling measure_gather_ceiling(const GBuffer& g, const VplSet& set, size_t
     GatherSums sums(g.receiver_count());
     GatherSettings gather_settings = settings;
     gather_settings.threads = threads;
-    std::vector<std::vector<uint8_t>> occluded(threads, std::vector<uint8_t>(tile_capacity(g)));
+    // The bare loop traces a copy of each batch (Embree overwrites the tfar of blocked rays): the
+    // least that any caller of the batch call writes.
+    std::vector<std::vector<OcclusionRay>> batch(threads, std::vector<OcclusionRay>(tile_capacity(g)));
     std::atomic<uint64_t> blocked{0};
     for (int i = 0; i < std::max(1, repeats); ++i) {
         timed([&] { gather(g, set, vpl_begin, vpl_end, bvh, gather_settings, sums); }, best_gather);
         timed([&] {
             parallel_for(stored.size(), threads, [&](size_t tile, int thread) {
                 const TileRays& t = stored[tile];
-                uint8_t* occ = occluded[thread].data();
+                OcclusionRay* rays = batch[thread].data();
                 uint32_t start = 0;
                 uint64_t n_blocked = 0;
                 for (uint32_t end : t.batch_ends) {
-                    bvh.occluded(std::span<const Ray>(t.rays.data() + start, end - start),
-                                 std::span<uint8_t>(occ, end - start));
-                    for (uint32_t k = 0; k < end - start; ++k) n_blocked += occ[k];
+                    std::copy(t.rays.begin() + start, t.rays.begin() + end, rays);
+                    bvh.occluded(std::span<OcclusionRay>(rays, end - start));
+                    for (uint32_t k = 0; k < end - start; ++k) n_blocked += rays[k].blocked();
                     start = end;
                 }
                 blocked += n_blocked;
@@ -626,7 +671,7 @@ GatherCeiling measure_gather_ceiling(const GBuffer& g, const VplSet& set, size_t
         timed([&] {
             parallel_for(stored.size(), threads, [&](size_t tile, int) {
                 uint64_t n_blocked = 0;
-                for (const Ray& ray : stored[tile].rays) n_blocked += bvh.occluded(ray) ? 1 : 0;
+                for (const OcclusionRay& ray : stored[tile].rays) n_blocked += bvh.occluded(ray.ray()) ? 1 : 0;
                 blocked += n_blocked;
             });
         }, best_single);

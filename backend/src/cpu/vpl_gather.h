@@ -4,8 +4,8 @@
 // from Embree occlusion rays: per 16x16-pixel tile and VPL, the pairs' factors in a vectorised pass
 // over the tile's receivers (structure of arrays), then their shadow rays in one stream call
 // (rtcOccluded1M), then the unoccluded contributions into the tile's sums. Clamping (slide "Getting
-// rid of variance - Clamping") bounds one factor; the gather also sums the unclamped contributions,
-// whose difference is the energy clamping removed (slide "Effect of clamping": missing energy).
+// rid of variance - Clamping") bounds one factor; the gather also sums what the clamp took off the
+// pairs it acted on, the energy clamping removed (slide "Effect of clamping": missing energy).
 // Every pixel's sums depend only on its own receivers and the VPLs in index order: results are
 // bit-identical at any thread count and for any split of the VPLs into batches.
 #include <atomic>
@@ -148,13 +148,13 @@ struct GatherSettings {
 struct GatherSums {
     std::vector<double> direct;     // bounce-0 VPLs (light VPLs): the direct light
     std::vector<double> clamped;    // bounce >= 1, clamped
-    std::vector<double> unclamped;  // bounce >= 1, unclamped (missing energy = unclamped - clamped)
+    std::vector<double> missing;    // bounce >= 1, unclamped minus clamped: the missing energy
     uint64_t pairs = 0;  // VPL-receiver pairs considered
     uint64_t rays = 0;   // pairs that needed visibility (shadow rays traced)
 
     explicit GatherSums(size_t receivers = 0)
-        : direct(3 * receivers), clamped(3 * receivers), unclamped(3 * receivers) {}
-    size_t bytes() const { return (direct.size() + clamped.size() + unclamped.size()) * sizeof(double); }
+        : direct(3 * receivers), clamped(3 * receivers), missing(3 * receivers) {}
+    size_t bytes() const { return (direct.size() + clamped.size() + missing.size()) * sizeof(double); }
 };
 
 // Adds VPLs [vpl_begin, vpl_end) of `set` to `sums`.

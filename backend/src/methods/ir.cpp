@@ -256,7 +256,7 @@ private:
                     const double wgt = r.weight[c];
                     d[c] += wgt * sums.direct[3 * ri + c] * inv_paths;
                     ind[c] += wgt * sums.clamped[3 * ri + c] * inv_paths;
-                    miss[c] += wgt * (sums.unclamped[3 * ri + c] - sums.clamped[3 * ri + c]) * inv_paths;
+                    miss[c] += wgt * sums.missing[3 * ri + c] * inv_paths;
                     if (bias) ind[c] += wgt * bias->sum[3 * ri + c] * inv_bias;
                 }
             }

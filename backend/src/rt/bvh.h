@@ -22,6 +22,25 @@ struct Hit {
     explicit operator bool() const { return triangle != kNone; }
 };
 
+// A shadow ray laid out as Embree's RTCRay (bvh.cpp checks), so that a batch of them is traced
+// where it lies, without a copy per call. Only origin, direction and tfar differ between rays, and
+// Embree writes only tfar: a batch reused call after call sets three vectors and a float per ray.
+struct alignas(16) OcclusionRay {
+    float org_x = 0.0f, org_y = 0.0f, org_z = 0.0f, tnear = 0.0f;  // origins are offset instead (rt/ray.h)
+    float dir_x = 0.0f, dir_y = 0.0f, dir_z = 0.0f, time = 0.0f;
+    float tfar = 0.0f;
+    uint32_t mask = 0xFFFFFFFFu, id = 0, flags = 0;
+
+    void set(vec3 origin, vec3 direction, float tmax) {
+        org_x = origin.x, org_y = origin.y, org_z = origin.z;
+        dir_x = direction.x, dir_y = direction.y, dir_z = direction.z;
+        tfar = tmax;
+    }
+    Ray ray() const { return {{org_x, org_y, org_z}, {dir_x, dir_y, dir_z}, tfar}; }
+    // After Bvh::occluded: Embree marks a blocked ray with tfar = -inf.
+    bool blocked() const { return tfar < 0.0f; }
+};
+
 class Bvh {
 public:
     explicit Bvh(const TriangleMesh& mesh);
@@ -35,6 +54,9 @@ public:
     void intersect(std::span<const Ray> rays, std::span<Hit> hits) const;
     // Occlusion of many rays at once (Embree's stream API); occluded[i] = 1 when ray i is blocked.
     void occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const;
+    // The same in place, for rays that mostly share an end (a VPL's rays to a tile of receivers):
+    // traced as coherent packets, each ray's blocked() set.
+    void occluded(std::span<OcclusionRay> rays) const;
 
     const RayOffset& offset() const { return offset_; }
 
