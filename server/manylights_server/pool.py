@@ -148,6 +148,8 @@ class Worker(threading.Thread):
             outcome = Outcome("error", error=ApiError(422, f"scene: {error}", field="scene"))
         except ml.DeviceUnavailableError as error:  # a GL method on a machine without a GL device
             outcome = Outcome("error", error=ApiError(503, f"{job.method}: {error}", field="method"))
+        except ml.OutOfMemoryError as error:  # past the budget check: the server lives on
+            outcome = Outcome("error", error=ApiError(503, str(error), field="params"))
         except Exception as error:
             log.exception("render failed")
             outcome = Outcome("error", error=ApiError(500, f"render failed: {type(error).__name__}: {error}"))

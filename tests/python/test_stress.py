@@ -19,6 +19,8 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -581,6 +583,39 @@ def test_resolution_past_the_maximum_is_a_clear_error(method: str, cornell: ml.S
             cornell.render(method, **params(method, **{"width": 1, "height": 1, field: too_big}))
         with pytest.raises(ml.ParameterError, match=field):
             cornell.render(method, **params(method, **{"width": 1, "height": 1, field: 0}))
+
+
+def test_a_render_past_the_free_memory_is_a_clear_error(cornell: ml.Session) -> None:
+    # 8192 x 8192 pixels of 256 receivers each, within the schema, need terabytes: refused at once,
+    # by name, before anything is allocated.
+    start = time.perf_counter()
+    with pytest.raises(ml.ParameterError, match="gather_spp") as refused:
+        cornell.render("ir", width=8192, height=8192, gather_spp=256, vpls=16)
+    assert refused.value.field == "gather_spp" and "GB" in str(refused.value)
+    assert time.perf_counter() - start < 1.0
+
+
+def test_running_out_of_memory_is_a_clear_error(tmp_path: Path) -> None:
+    # Past the budget check (an address-space limit the free memory does not show), std::bad_alloc
+    # becomes OutOfMemoryError naming the render, and the process lives on to render again.
+    script = tmp_path / "oom.py"
+    script.write_text(f"""
+import resource
+import manylights as ml
+session = ml.Session({str(SCENES / "cornell-box.gltf")!r})
+session.render("pt", width=8, height=8, spp=1)  # everything loaded before the limit
+resource.setrlimit(resource.RLIMIT_AS, (1 << 31, 1 << 31))
+try:
+    session.render("pt", width=8192, height=8192, spp=1)
+    print("rendered")
+except ml.OutOfMemoryError as error:
+    print("OutOfMemoryError:", error)
+print(session.render("pt", width=8, height=8, spp=1).image.shape)
+""")
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "OutOfMemoryError: pt at 8192 x 8192 ran out of memory" in run.stdout, run.stdout
+    assert "(8, 8, 3)" in run.stdout
 
 
 @pytest.fixture(scope="module")

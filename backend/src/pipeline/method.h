@@ -22,6 +22,13 @@ public:
     Cancelled() : std::runtime_error("render cancelled") {}
 };
 
+// Raised when a render ran out of memory past the budget check (pipeline/memory_budget.h): the
+// std::bad_alloc, with what was being rendered and what to lower.
+class OutOfMemory : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
 // Everything one render needs; it lives as long as the render's frame stream.
 struct RenderJob {
     RenderJob(std::shared_ptr<const Scene> scene_, Params params_, StageCache& cache, StageKey scene_key,

@@ -1,18 +1,40 @@
 #include "pipeline/session.h"
 
+#include <new>
+
 #include "core/rng.h"
+#include "pipeline/memory_budget.h"
 #include "methods/registry.h"
 #include "scene/gltf_loader.h"
 
 namespace ml {
+namespace {
+
+[[noreturn]] void throw_out_of_memory(const Method& method, const RenderJob& job) {
+    throw OutOfMemory(method.name + " at " + std::to_string(job.width()) + " x " + std::to_string(job.height()) +
+                      " ran out of memory: lower width or height (or the sample and VPL counts)");
+}
+
+}  // namespace
 
 RenderStream::RenderStream(const Method& method, std::unique_ptr<RenderJob> job,
                            std::shared_ptr<std::atomic<bool>> cancel)
-    : method_(method), cancel_(std::move(cancel)), job_(std::move(job)), frames_(method.start(*job_)) {}
+    : method_(method), cancel_(std::move(cancel)), job_(std::move(job)) {
+    try {
+        frames_ = method.start(*job_);
+    } catch (const std::bad_alloc&) {
+        throw_out_of_memory(method_, *job_);
+    }
+}
 
 std::optional<Frame> RenderStream::next() {
     job_->throw_if_cancelled();
-    std::optional<Frame> frame = frames_->next();
+    std::optional<Frame> frame;
+    try {
+        frame = frames_->next();
+    } catch (const std::bad_alloc&) {
+        throw_out_of_memory(method_, *job_);
+    }
     if (!frame) return std::nullopt;
     ordered_json stats;
     stats["method"] = method_.name;
@@ -42,8 +64,9 @@ Session::Session(std::shared_ptr<const Scene> scene) : scene_(std::move(scene)) 
 std::unique_ptr<RenderStream> Session::start(const std::string& method_name, const json& params, bool progressive) {
     const Method& method = find_method(method_name);
     auto cancel = std::make_shared<std::atomic<bool>>(false);
-    auto job = std::make_unique<RenderJob>(scene_, method.schema.validate(params), cache_, scene_key_, progressive,
-                                           cancel);
+    Params valid = method.schema.validate(params);
+    check_memory_budget(valid, available_memory_bytes());
+    auto job = std::make_unique<RenderJob>(scene_, std::move(valid), cache_, scene_key_, progressive, cancel);
     return std::make_unique<RenderStream>(method, std::move(job), std::move(cancel));
 }
 

@@ -155,6 +155,7 @@ PYBIND11_MODULE(_core, m) {
     py::register_exception<SceneError>(m, "SceneError", PyExc_ValueError);
     py::register_exception<UnknownMethod>(m, "UnknownMethodError", PyExc_KeyError);
     py::register_exception<Cancelled>(m, "Cancelled", PyExc_RuntimeError);
+    py::register_exception<OutOfMemory>(m, "OutOfMemoryError", PyExc_MemoryError);
     // No GL device (no EGL display, no driver): the GL methods raise it, the CPU methods never do.
     py::register_exception<gl::Unavailable>(m, "DeviceUnavailableError", PyExc_RuntimeError);
     py::register_exception_translator([](std::exception_ptr p) {
