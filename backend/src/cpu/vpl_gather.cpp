@@ -206,9 +206,7 @@ void store_tile(const Scratch& s, GatherSums& sums) {
 // AVX (GCC's -Wpsabi note, which it gives at the end of the file, hence no pop).
 #pragma GCC diagnostic ignored "-Wpsabi"
 using f4 = float __attribute__((vector_size(16)));
-using i4 = int32_t __attribute__((vector_size(16)));
 using f8 = float __attribute__((vector_size(32)));
-using i8 = int32_t __attribute__((vector_size(32)));
 template <class F>
 [[gnu::always_inline]] inline F load(const float* p) {
     F v;
@@ -281,16 +279,20 @@ template <ClampMode M, class F>
     }
 }
 
+#if defined(__x86_64__)
 template <ClampMode M>
 [[gnu::target("avx2")]] void diffuse_pass_avx2(TileSoa& t, size_t n, const Vpl& v, float c, float scale, int max_depth) {
     diffuse_lanes<M, f8>(t, n, v, c, scale, max_depth);
 }
+#endif
 
 template <ClampMode M>
 void diffuse_pass(TileSoa& t, size_t n, const Vpl& v, float c, float scale, int max_depth) {
+#if defined(__x86_64__)
     static const bool avx2 = __builtin_cpu_supports("avx2");
-    if (avx2) diffuse_pass_avx2<M>(t, n, v, c, scale, max_depth);
-    else diffuse_lanes<M, f4>(t, n, v, c, scale, max_depth);
+    if (avx2) return diffuse_pass_avx2<M>(t, n, v, c, scale, max_depth);
+#endif
+    diffuse_lanes<M, f4>(t, n, v, c, scale, max_depth);
 }
 
 // One pair by pair_terms_of, into the tile's outputs; false when it does not contribute.
