@@ -269,19 +269,24 @@ std::vector<double> normalised(const std::vector<float>& w) {
     return p;
 }
 
-// A pixel's R2 points (core/low_discrepancy.h): each, under its random shift, uniform over the square ...
-TEST(Sampling, R2PointUnderARandomShiftIsUniform) {
+// A point of a low-discrepancy sequence under a random shift or scramble drawn from `g`: uniform
+// over the unit square, by chi-square.
+template <class Point>
+void expect_uniform_on_the_square(const char* name, Point point) {
     chi2::RectTest t;
     t.lo = vec2(0.0f);
     t.hi = vec2(1.0f);
-    const chi2::Result r = chi2::test_rect(
-        [](Rng& g) {
-            const uint32_t s = g.next_u32() % 4096;  // any point of the sequence
-            return std::optional(r2_point(s, g.uniform2()));
-        },
-        [](vec2) { return 1.0; }, t);
-    log_result("R2 point, random shift", r);
+    const chi2::Result r = chi2::test_rect([&](Rng& g) { return std::optional(point(g)); }, [](vec2) { return 1.0; }, t);
+    log_result(name, r);
     EXPECT_TRUE(r.passed(kAlpha)) << r.report;
+}
+
+// A pixel's R2 points (core/low_discrepancy.h): each, under its random shift, uniform over the square ...
+TEST(Sampling, R2PointUnderARandomShiftIsUniform) {
+    expect_uniform_on_the_square("R2 point, random shift", [](Rng& g) {
+        const uint32_t s = g.next_u32() % 4096;  // any point of the sequence
+        return r2_point(s, g.uniform2());
+    });
 }
 
 // ... and every prefix of one shift's sequence stratified: n points over an n-cell grid put at most
@@ -307,18 +312,11 @@ TEST(Sampling, R2PrefixesAreStratified) {
 
 // A pixel's Sobol' (0,2)-points: each, under its random scramble, uniform over the square ...
 TEST(Sampling, Sobol02PointUnderARandomScrambleIsUniform) {
-    chi2::RectTest t;
-    t.lo = vec2(0.0f);
-    t.hi = vec2(1.0f);
-    const chi2::Result r = chi2::test_rect(
-        [](Rng& g) {
-            const uint32_t s = g.next_u32() % 4096;
-            const uint32_t a = g.next_u32();
-            return std::optional(sobol02_point(s, uvec2(a, g.next_u32())));
-        },
-        [](vec2) { return 1.0; }, t);
-    log_result("Sobol (0,2) point, random scramble", r);
-    EXPECT_TRUE(r.passed(kAlpha)) << r.report;
+    expect_uniform_on_the_square("Sobol (0,2) point, random scramble", [](Rng& g) {
+        const uint32_t s = g.next_u32() % 4096;
+        const uint32_t a = g.next_u32();
+        return sobol02_point(s, uvec2(a, g.next_u32()));
+    });
 }
 
 // ... and every prefix of 2^m points a (0,m,2)-net, scrambled or not: exactly one point in each box
