@@ -595,6 +595,21 @@ def test_a_render_past_the_free_memory_is_a_clear_error(cornell: ml.Session) -> 
     assert time.perf_counter() - start < 1.0
 
 
+@pytest.mark.parametrize("method", [m["name"] for m in METHODS if m.get("visibility") not in ("rays",)])
+def test_more_receivers_than_the_gl_device_holds_is_a_clear_error(method: str) -> None:
+    # A GL method's receivers live in a buffer texture: 8192 x 8192 of them (within the schema) is
+    # more than llvmpipe's 2^27 texels hold, refused by name before the G-buffer is drawn.
+    session = session_of(SCENES / "cornell-spot.gltf")
+    start = time.perf_counter()
+    try:
+        with pytest.raises(ml.ParameterError, match="receivers") as refused:
+            session.render(method, **params(method, width=8192, height=8192, vpls=16))
+    except ml.DeviceUnavailableError:
+        pytest.skip("no GL device")
+    assert refused.value.field == "width"
+    assert time.perf_counter() - start < 5.0
+
+
 def test_running_out_of_memory_is_a_clear_error(tmp_path: Path) -> None:
     # Past the budget check (an address-space limit the free memory does not show), std::bad_alloc
     # becomes OutOfMemoryError naming the render, and the process lives on to render again.

@@ -88,8 +88,12 @@ Texture texel_view(GLuint buffer, size_t texels, const char* what) {
 }
 
 Texture receiver_texels(const GBuffer& g, uint64_t key) {
-    check_texels(g.receivers.size() * 7, "the receivers (7 per pixel)");  // before they are uploaded
+    check_texels(g.receivers.size() * kTexelsPerReceiver, "the receivers (7 per pixel)");  // before they are uploaded
     return make_buffer_texture(GL_RGBA32F, resident_receivers(g, key));
+}
+
+size_t max_receivers() {
+    return size_t(std::max(0, Device::get().info().max_texture_buffer_size)) / kTexelsPerReceiver;
 }
 
 }  // namespace ml::gl

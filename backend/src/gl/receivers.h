@@ -26,8 +26,14 @@ GLuint resident_receivers(const GBuffer& gbuffer, uint64_t key);
 // RGBA32F texels of `buffer`, or std::invalid_argument naming `what` where the device allows fewer.
 Texture texel_view(GLuint buffer, size_t texels, const char* what);
 
-// The resident receivers as such a texture (seven texels each); checks the size before uploading.
+// The resident receivers as such a texture (kTexelsPerReceiver texels each); checks the size before
+// uploading.
+constexpr size_t kTexelsPerReceiver = 7;
 Texture receiver_texels(const GBuffer& gbuffer, uint64_t key);
+
+// The most receivers the device's buffer textures hold: a raster G-buffer of more pixels is refused
+// before it is drawn.
+size_t max_receivers();
 
 inline void put(float (&dst)[4], vec3 v, float w = 0.0f) {
     dst[0] = v.x;

@@ -5,7 +5,9 @@
 namespace ml {
 
 Method direct_method() {
-    return {"direct", "direct light only: light sampling + BSDF sampling with MIS at the first diffuse/glossy hit",
+    return {"direct",
+            "direct light only at the first diffuse/glossy hit: light sampling, and at a glossy one BSDF sampling "
+            "with MIS",
             "rays", path_trace_schema(16, 8), [](RenderJob& job) { return start_path_trace(job, true); }};
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "gl/raster_hits.h"
+#include "gl/receivers.h"
 #include "methods/vpl_stage.h"
 #include "scene/pinhole_camera.h"
 
@@ -86,6 +87,13 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
 
 Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials) {
     const Params& p = job.params;
+    // A receiver a pixel, which the gathers read from a buffer texture: refused before the raster,
+    // by name, where the device's buffer textures cannot hold them.
+    const size_t pixels = size_t(job.width()) * size_t(job.height()), most = gl::max_receivers();
+    if (pixels > most)
+        throw ParamError("width", std::to_string(job.width()) + " x " + std::to_string(job.height()) + " = " +
+                                      std::to_string(pixels) + " receivers, more than the " + std::to_string(most) +
+                                      " this GL device's buffer textures hold: lower width or height");
     return job.stages.run<GBuffer>(
         "gbuffer", {"width", "height", "camera", "max_depth"}, {bvh.key, materials.key}, [&](StageLog& log) {
             const PinholeCamera camera(job.camera, job.width(), job.height());
