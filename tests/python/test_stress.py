@@ -41,6 +41,7 @@ NAMES = [m["name"] for m in METHODS]
 SPECS = {m["name"]: {p["name"]: p for p in m["params"]} for m in METHODS}
 VISIBILITY = {m["name"]: m.get("visibility") for m in METHODS}
 EXACT_VISIBILITY = {"rays", "shadow maps"}  # DESIGN.md's visibility column: the others approximate it
+GL_METHODS = [n for n in NAMES if VISIBILITY[n] != "rays"]  # those that gather on the GL device
 DEADLINE_S = 60.0  # one tiny render: a method that takes longer hangs
 GRACE_S = 300.0  # how long a render past its deadline may still finish (GL renders queue behind it)
 # Methods whose estimate converges to the full solution (with clamp_mode=none where they clamp),
@@ -595,7 +596,7 @@ def test_a_render_past_the_free_memory_is_a_clear_error(cornell: ml.Session) -> 
     assert time.perf_counter() - start < 1.0
 
 
-@pytest.mark.parametrize("method", [m["name"] for m in METHODS if m.get("visibility") not in ("rays",)])
+@pytest.mark.parametrize("method", GL_METHODS)
 def test_more_receivers_than_the_gl_device_holds_is_a_clear_error(method: str) -> None:
     # A GL method's receivers live in a buffer texture: 8192 x 8192 of them (within the schema) is
     # more than llvmpipe's 2^27 texels hold, refused by name before the G-buffer is drawn.
