@@ -374,7 +374,7 @@ size_t scalar_pairs(const GBuffer& g, const Vpl& v, const PairContext& c, const 
     Ray ray;
     for (size_t k = 0; k < n; ++k) {
         if (!scalar_pair<E>(g, v, c, clamp, k, s, ray)) continue;
-        s.rays[m].set(ray.origin, ray.direction, ray.tmax);
+        s.rays[m].set(ray);
         s.ray_owner[m++] = static_cast<uint32_t>(k);
     }
     return m;

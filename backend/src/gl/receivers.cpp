@@ -8,9 +8,9 @@
 #include "gl/objects.h"
 
 namespace ml::gl {
+namespace {
 
-void pack_receivers(const GBuffer& g, GlReceiver* out) {
-    if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
+void pack_receivers(const GBuffer& g, GlReceiver* out) {  // g.receivers.size() of them
     for (size_t i = 0; i < g.receivers.size(); ++i) {
         const Receiver& r = g.receivers[i];
         GlReceiver& o = out[i];
@@ -33,11 +33,18 @@ void pack_receivers(const GBuffer& g, GlReceiver* out) {
     }
 }
 
-std::vector<GlReceiver> pack_receivers(const GBuffer& g) {
-    std::vector<GlReceiver> out(g.receivers.size());
-    pack_receivers(g, out.data());
-    return out;
+// The texels the device's buffer textures hold.
+size_t max_texels() { return size_t(std::max(0, Device::get().info().max_texture_buffer_size)); }
+
+void check_texels(size_t texels, const char* what) {
+    const size_t most = max_texels();
+    if (texels > most)
+        throw std::invalid_argument(std::string(what) + " need " + std::to_string(texels) +
+                                    " texels, more than the device's " + std::to_string(most) +
+                                    " in a buffer texture: use a lower resolution");
 }
+
+}  // namespace
 
 GLuint resident_receivers(const GBuffer& g, uint64_t key) {
     struct Resident {
@@ -70,18 +77,6 @@ GLuint resident_receivers(const GBuffer& g, uint64_t key) {
     return resident.buffer.id();
 }
 
-namespace {
-
-void check_texels(size_t texels, const char* what) {
-    const size_t most = size_t(std::max(0, Device::get().info().max_texture_buffer_size));
-    if (texels > most)
-        throw std::invalid_argument(std::string(what) + " need " + std::to_string(texels) +
-                                    " texels, more than the device's " + std::to_string(most) +
-                                    " in a buffer texture: use a lower resolution");
-}
-
-}  // namespace
-
 Texture texel_view(GLuint buffer, size_t texels, const char* what) {
     check_texels(texels, what);
     return make_buffer_texture(GL_RGBA32F, buffer);
@@ -93,7 +88,7 @@ Texture receiver_texels(const GBuffer& g, uint64_t key) {
 }
 
 size_t max_receivers() {
-    return size_t(std::max(0, Device::get().info().max_texture_buffer_size)) / kTexelsPerReceiver;
+    return max_texels() / kTexelsPerReceiver;
 }
 
 }  // namespace ml::gl

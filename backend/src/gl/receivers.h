@@ -2,7 +2,6 @@
 // The receivers of a spp-1 G-buffer (cpu/vpl_gather.h) as the GL gathers read them: shaders/
 // vpl_common.glsl's `Receiver`, std430, vec4s only.
 #include <cstdint>
-#include <vector>
 
 #include "cpu/vpl_gather.h"
 #include "gl/gl.h"
@@ -13,9 +12,6 @@ namespace ml::gl {
 struct alignas(16) GlReceiver {
     float position[4], ng[4], ns[4], diffuse[4], specular[4], wo[4], weight[4];
 };
-
-std::vector<GlReceiver> pack_receivers(const GBuffer& gbuffer);
-void pack_receivers(const GBuffer& gbuffer, GlReceiver* out);  // gbuffer.receivers.size() of them
 
 // The receivers of `gbuffer` as a storage buffer on the device (GL thread only). The last G-buffer
 // stays resident under `key` (its stage key: the same key, the same receivers), so gathering it again
@@ -28,7 +24,7 @@ Texture texel_view(GLuint buffer, size_t texels, const char* what);
 
 // The resident receivers as such a texture (kTexelsPerReceiver texels each); checks the size before
 // uploading.
-constexpr size_t kTexelsPerReceiver = 7;
+constexpr size_t kTexelsPerReceiver = sizeof(GlReceiver) / sizeof(float[4]);
 Texture receiver_texels(const GBuffer& gbuffer, uint64_t key);
 
 // The most receivers the device's buffer textures hold: a raster G-buffer of more pixels is refused

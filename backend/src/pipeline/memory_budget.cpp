@@ -55,8 +55,7 @@ void check_memory_budget(const Params& p, size_t available) {
     const std::string message = what + " need at least " + gigabytes(need) + ", more than the " + gigabytes(available) +
                                 " this machine has free: lower " +
                                 (receivers > 1 ? "gather_spp, width or height" : "width or height");
-    const bool receivers_dominate = size_t(receivers) * kBytesPerReceiver > kBytesPerPixel;
-    throw ParamError(receivers > 1 && receivers_dominate ? "gather_spp" : "width", message);
+    throw ParamError(receivers > 1 ? "gather_spp" : "width", message);
 }
 
 }  // namespace ml

@@ -15,7 +15,7 @@ size_t render_bytes_estimate(const Params& params);
 // The memory available to new allocations (Linux: MemAvailable), or 0 where it cannot be read.
 size_t available_memory_bytes();
 
-// Throws ParamError (on gather_spp where the receivers need most, else on width) when the estimate
+// Throws ParamError (on gather_spp where a pixel has several receivers, else on width) when the estimate
 // exceeds `available` bytes; 0 = unknown: nothing is refused.
 void check_memory_budget(const Params& params, size_t available);
 

@@ -3,8 +3,8 @@
 #include <new>
 
 #include "core/rng.h"
-#include "pipeline/memory_budget.h"
 #include "methods/registry.h"
+#include "pipeline/memory_budget.h"
 #include "scene/gltf_loader.h"
 
 namespace ml {

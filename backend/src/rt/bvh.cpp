@@ -141,7 +141,7 @@ void Bvh::occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const
     OcclusionRay batch[kChunk];
     for (size_t start = 0; start < rays.size(); start += kChunk) {
         const size_t n = std::min(kChunk, rays.size() - start);
-        for (size_t i = 0; i < n; ++i) batch[i].set(rays[start + i].origin, rays[start + i].direction, rays[start + i].tmax);
+        for (size_t i = 0; i < n; ++i) batch[i].set(rays[start + i]);
         this->occluded(std::span<OcclusionRay>(batch, n));
         for (size_t i = 0; i < n; ++i) occluded[start + i] = batch[i].blocked() ? 1 : 0;
     }

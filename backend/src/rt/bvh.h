@@ -36,6 +36,7 @@ struct alignas(16) OcclusionRay {
         dir_x = direction.x, dir_y = direction.y, dir_z = direction.z;
         tfar = tmax;
     }
+    void set(const Ray& r) { set(r.origin, r.direction, r.tmax); }
     Ray ray() const { return {{org_x, org_y, org_z}, {dir_x, dir_y, dir_z}, tfar}; }
     // After Bvh::occluded: Embree marks a blocked ray with tfar = -inf.
     bool blocked() const { return tfar < 0.0f; }
