@@ -75,12 +75,17 @@ TEST(GlProgram, EveryShaderOfTheProjectCompiles) {
         gl::Program::graphics("shadow_paraboloid.vert", "shadow_distance.frag");
         for (const char* projection : {"VPL_PROJECTION 0", "VPL_PROJECTION 1"})
             for (bool in_buffer : {false, true}) {
-                std::vector<std::string> defines = {projection};
+                std::vector<std::string> defines = {projection, "CLAMP_MODE 0", "GLOSSY_RECEIVERS 0"};
                 if (in_buffer) defines.push_back("ATLAS_IN_BUFFER 1");
                 gl::Program::compute("vpl_gather.comp", defines);
             }
+        for (int clamp = 1; clamp <= 4; ++clamp)
+            gl::Program::compute("vpl_gather.comp",
+                                 {"VPL_PROJECTION 0", "CLAMP_MODE " + std::to_string(clamp), "GLOSSY_RECEIVERS 1"});
         gl::Program::compute("interleave_filter.comp");
-        gl::Program::compute("rsm_gather.comp");
+        for (int mode = 0; mode <= 4; ++mode)
+            for (const char* glossy : {"GLOSSY_RECEIVERS 0", "GLOSSY_RECEIVERS 1"})
+                gl::Program::compute("rsm_gather.comp", {"MODE " + std::to_string(mode), glossy});
         gl::Program::compute("ism_splat.comp");
     });
 }

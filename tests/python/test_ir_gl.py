@@ -54,6 +54,23 @@ def test_ir_gl_matches_ir_with_the_same_vpls(cornell: ml.Session) -> None:
     assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.03
 
 
+@pytest.mark.parametrize("clamp_mode", ["none", "brdf", "geometry", "distance", "contribution"])
+def test_glossy_vpls_and_receivers_match_ir_in_every_clamp_mode(clamp_mode: str) -> None:
+    """The GL gather compiles the clamp mode, the glossy receivers' lobe and a loop per kind of VPL
+    (light, diffuse, glossy) into its program: each specialisation against `ir` with the same VPLs
+    on the glossy Cornell box, whose floor and blocks make glossy VPLs and receivers. (How the kinds
+    are interleaved: tests/cpp/test_gl_gather.cpp.)"""
+    session = ml.Session(str(SCENES / "cornell-glossy.gltf"))
+    params = {**SIZE, **SAME_VPLS, "clamp_mode": clamp_mode, "clamp": 0.5 if clamp_mode == "brdf" else 0.1}
+    ray = session.render("ir", **params, gather_spp=1)
+    gl = session.render("ir-gl", **params, interleave=1)
+    assert gl.stats["nonfinite"] == 0
+    assert ray.stats["stages"]["vpls"]["glossy"] > 0
+    # 0.2-0.4% here (V by shadow maps against rays); without the receivers' lobe 0.7-3.2%
+    assert mean_relative_difference(indirect(gl), indirect(ray)) < 0.01
+    assert mean_relative_difference(gl.buffers["direct"], ray.buffers["direct"]) < 0.005
+
+
 @pytest.fixture(scope="module")
 def tessellated_spot(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
     out = tmp_path_factory.mktemp("tessellated-spot")

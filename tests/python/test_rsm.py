@@ -4,6 +4,7 @@ against the full one-bounce reference (V on) the missing indirect occlusion is m
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -62,6 +63,36 @@ def test_the_missing_indirect_occlusion_is_measured(spot: ml.Session,
     print(f"rsm over the visible one-bounce light: {excess:+.1%} (V = 1 adds {expected:+.1%} to ir)")
     assert expected > 0.05
     assert abs(excess - expected) < 0.4 * expected
+
+
+@pytest.fixture(scope="module")
+def glossy_ceiling(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
+    """cornell-spot with a dark, glossy ceiling: the spot under it never lights it (so every RSM texel
+    stays a diffuse reflector, as the paper's are), and what it shows is mostly its lobe."""
+    out = tmp_path_factory.mktemp("glossy_ceiling")
+    generator.cornell_spot().write(out)
+    path = out / "cornell-spot.gltf"
+    doc = json.loads(path.read_text())
+    doc["materials"].append({"name": "glossy", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
+                                                                       "metallicFactor": 0.0, "roughnessFactor": 0.4},
+                             "extensions": {"KHR_materials_specular": {"specularFactor": 1.0}}})
+    for primitive in next(m for m in doc["meshes"] if m["name"] == "ceiling")["primitives"]:
+        primitive["material"] = len(doc["materials"]) - 1
+    path.write_text(json.dumps(doc))
+    return ml.Session(str(path))
+
+
+def test_glossy_receivers_reflect_the_rsm_by_their_lobe(glossy_ceiling: ml.Session) -> None:
+    """The gather compiles the glossy lobe in where a receiver has one: on the ceiling it is most of
+    the light, against `ir` with the same one bounce, V = 1, and the same modified-Phong lobe."""
+    ref = glossy_ceiling.render("ir", **SIZE, vpls=8192, max_depth=3, visibility=False, gather_spp=1,
+                                clamp_mode="none").buffers["indirect"]
+    frame = glossy_ceiling.render("rsm", **SIZE, **WHOLE_MAP, vpls=6400)
+    assert frame.stats["nonfinite"] == 0
+    rsm, ceiling = frame.buffers["indirect"], slice(1, 16)  # the rows that see the ceiling
+    print(f"ceiling: {mean_difference(rsm[ceiling], ref[ceiling]):.1%} off the reference")
+    assert mean_difference(rsm[ceiling], ref[ceiling]) < 0.05  # without the lobe: 21% darker
+    assert mean_difference(rsm, ref) < 0.05
 
 
 def test_direct_light_through_the_rsm_as_the_spots_shadow_map(spot: ml.Session) -> None:

@@ -110,14 +110,16 @@ GlVpl pack_vpl(const Vpl& v, const VplSet& set, int map) {
     return o;
 }
 
-// The VPLs in gather order: the merged light VPLs (shared by every pixel), then the rest.
-std::vector<GlVpl> pack_vpls(const VplSet& set, const VplCasters& casters, int& shared_count) {
-    std::vector<GlVpl> shared, rest;
+// The VPLs in gather order: the merged light VPLs (shared by every pixel), the diffuse ones, then
+// from `glossy_first` on the glossy ones (vpl_gather.comp has a loop for each kind).
+std::vector<GlVpl> pack_vpls(const VplSet& set, const VplCasters& casters, int& shared_count, int& glossy_first) {
+    std::vector<GlVpl> shared, diffuse, glossy;
     std::map<uint32_t, size_t> merged;  // light -> index into shared
     for (size_t k = 0; k < set.vpls.size(); ++k) {
         const Vpl& v = set.vpls[k];
         if (casters.merged_into[k] == Vpl::kNone) {
-            rest.push_back(pack_vpl(v, set, casters.vpl_map[k]));
+            const GlVpl packed = pack_vpl(v, set, casters.vpl_map[k]);
+            (packed.lobe[3] >= 0.0f ? glossy : diffuse).push_back(packed);
             continue;
         }
         auto [it, fresh] = merged.try_emplace(casters.merged_into[k], shared.size());
@@ -131,7 +133,9 @@ std::vector<GlVpl> pack_vpls(const VplSet& set, const VplCasters& casters, int& 
         }
     }
     shared_count = int(shared.size());
-    shared.insert(shared.end(), rest.begin(), rest.end());
+    glossy_first = int(shared.size() + diffuse.size());
+    shared.insert(shared.end(), diffuse.begin(), diffuse.end());
+    shared.insert(shared.end(), glossy.begin(), glossy.end());
     return shared;
 }
 
@@ -147,26 +151,25 @@ std::vector<GlMap> pack_maps(const ShadowMapAtlas& atlas) {
     return out;
 }
 
-struct Programs {
-    Program filter = Program::compute("interleave_filter.comp");
-    GLint max_buffer_bytes = 0;
-    Programs() { glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &max_buffer_bytes); }
+// The gather for the atlas as a storage buffer or a texture, with what the dispatch knows compiled
+// in (compute_program says why): the VPLs' hemisphere projection, the clamp mode, and whether any
+// receiver is glossy.
+const Program& gather_program(bool atlas_in_buffer, Projection vpl_projection, ClampMode clamp, bool glossy_receivers) {
+    std::vector<std::string> defines = {"VPL_PROJECTION " + std::to_string(int(vpl_projection)),
+                                        "CLAMP_MODE " + std::to_string(int(clamp)),
+                                        std::string("GLOSSY_RECEIVERS ") + (glossy_receivers ? "1" : "0")};
+    if (atlas_in_buffer) defines.push_back("ATLAS_IN_BUFFER 1");
+    return compute_program("vpl_gather.comp", defines);
+}
 
-    // The gather for the atlas as a storage buffer or a texture, with the VPLs' hemisphere
-    // projection compiled in; each made when first asked for.
-    const Program& gather(bool atlas_in_buffer, Projection vpl_projection) const {
-        std::unique_ptr<Program>& p = gathers[atlas_in_buffer][vpl_projection == Projection::hemicube];
-        if (!p) {
-            std::vector<std::string> defines = {"VPL_PROJECTION " + std::to_string(int(vpl_projection))};
-            if (atlas_in_buffer) defines.push_back("ATLAS_IN_BUFFER 1");
-            p = std::make_unique<Program>(Program::compute("vpl_gather.comp", defines));
-        }
-        return *p;
-    }
-
-private:
-    mutable std::unique_ptr<Program> gathers[2][2];
-};
+GLint max_storage_buffer_bytes() {
+    static const GLint bytes = [] {
+        GLint b = 0;
+        glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &b);
+        return b;
+    }();
+    return bytes;
+}
 
 // The one hemisphere projection of the maps of the VPLs that are not the lights' own (vpl_casters
 // gives them all the same); paraboloid when there are none.
@@ -181,11 +184,6 @@ Projection vpl_projection(const VplCasters& casters) {
         found = p;
     }
     return found.value_or(Projection::paraboloid);
-}
-
-const Programs& programs() {
-    static Programs& p = *new Programs();  // lives with the context
-    return p;
 }
 
 // The atlas of the last gather stays resident: a re-gather with the same maps (a new clamp, a camera
@@ -252,8 +250,8 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
     out.height = g.height;
     const size_t pixels = size_t(g.width) * g.height;
     if (g.spp != 1) throw std::invalid_argument("the GL gathers take a G-buffer of one sample per pixel");
-    int shared_count = 0;
-    const std::vector<GlVpl> vpls = pack_vpls(set, casters, shared_count);
+    int shared_count = 0, glossy_first = 0;
+    const std::vector<GlVpl> vpls = pack_vpls(set, casters, shared_count, glossy_first);
     const std::vector<GlMap> maps = pack_maps(atlas);
     const uint64_t n2 = uint64_t(s.interleave) * s.interleave;
     for (size_t i = 0; i < pixels; ++i)
@@ -275,18 +273,17 @@ GatherImages deferred_gather(const GBuffer& g, const VplSet& set, const VplCaste
         glBindTextureUnit(1, receiver_texture.id());
         glBindTextureUnit(2, vpl_texture.id());
         glBindTextureUnit(3, map_texture.id());
-        const Programs& programs_ = programs();
-        const ResidentAtlas& resident = resident_atlas(atlas, programs_.max_buffer_bytes);
+        const ResidentAtlas& resident = resident_atlas(atlas, max_storage_buffer_bytes());
         if (resident.in_buffer) glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, resident.buffer.id());
         else glBindTextureUnit(0, resident.texture.id());
-        const Program& p = programs_.gather(resident.in_buffer, vpl_projection(casters));
+        const Program& p = gather_program(resident.in_buffer, vpl_projection(casters), s.clamp.mode, !g.glossy.empty());
         p.use();
         glUniform2i(p.uniform("size"), g.width, g.height);
         glUniform1i(p.uniform("vpl_count"), int(vpls.size()));
         glUniform1i(p.uniform("shared_count"), shared_count);
+        glUniform1i(p.uniform("glossy_first"), glossy_first);
         glUniform1i(p.uniform("interleave"), s.interleave);
         glUniform1i(p.uniform("max_depth"), s.max_depth);
-        glUniform1i(p.uniform("clamp_mode"), int(s.clamp.mode));
         glUniform1f(p.uniform("clamp_c"), s.clamp.c);
         glUniform1f(p.uniform("contribution_scale"), s.clamp.contribution_scale);
         glUniform1f(p.uniform("shadow_bias"), s.shadow_bias);
@@ -338,7 +335,7 @@ GatherImages filter_interleaved(const GBuffer& g, const GatherImages& raw, const
         glBindTextureUnit(0, sum_texture.id());
         glBindTextureUnit(1, receiver_texture.id());
         glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, filtered_buffer.id());
-        const Program& f = programs().filter;
+        const Program& f = compute_program("interleave_filter.comp");
         f.use();
         glUniform2i(f.uniform("size"), g.width, g.height);
         glUniform1i(f.uniform("interleave"), s.interleave);

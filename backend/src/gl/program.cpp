@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 
@@ -117,6 +118,15 @@ std::string rewrite_shader_log(const std::string& log, const std::vector<std::st
 
 Program Program::compute(const std::string& file, const std::vector<std::string>& defines) {
     return Program(link({compile(GL_COMPUTE_SHADER, file, defines)}, file));
+}
+
+const Program& compute_program(const std::string& file, const std::vector<std::string>& defines) {
+    static auto& programs = *new std::map<std::string, Program>();  // lives with the context
+    std::string key = file;
+    for (const std::string& d : defines) key += "\n" + d;
+    auto it = programs.find(key);
+    if (it == programs.end()) it = programs.emplace(std::move(key), Program::compute(file, defines)).first;
+    return it->second;
 }
 
 Program Program::graphics(const std::string& vertex_file, const std::string& fragment_file,

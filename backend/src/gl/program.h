@@ -42,6 +42,12 @@ private:
     GLuint id_ = 0;
 };
 
+// The compute program of `file` with `defines`, compiled when first asked for and kept with the
+// context (call it on the device's thread). A CPU driver such as llvmpipe runs every branch of a
+// shader under a lane mask, even one on a uniform, so what a dispatch knows beforehand (a mode, the
+// kinds of VPL or receiver present) is compiled in: one specialisation per set of defines.
+const Program& compute_program(const std::string& file, const std::vector<std::string>& defines = {});
+
 // The source as the driver sees it (includes spliced in) and the file of each source-string number.
 struct ShaderSource {
     std::string text;

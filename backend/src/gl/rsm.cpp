@@ -205,7 +205,6 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
     std::vector<float> direct(pixels * 4), indirect(pixels * 4), trace(std::max<size_t>(1, pattern.dx.size()) * 4);
     const auto start = std::chrono::steady_clock::now();
     Device::get().run([&] {
-        static Program& program = *new Program(Program::compute("rsm_gather.comp"));  // lives with the context
         const Texture receiver_texture = receiver_texels(g, gbuffer_key);
         const GLuint texel_buffer = resident_texels(rsm);
         BufferObject pattern_buffer = make_buffer(pattern_data.data(), pattern_data.size() * sizeof(float));
@@ -225,32 +224,37 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
         glBindTextureUnit(1, receiver_texture.id());
         glBindTextureUnit(2, inputs[1].id());
         glBindTextureUnit(3, inputs[2].id());
-        program.use();
-        const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
         const RasterView& v = rsm.view;
-        set3("light_eye", v.eye);
-        set3("light_right", v.right / glm::dot(v.right, v.right));
-        set3("light_up", v.up / glm::dot(v.up, v.up));
-        set3("light_forward", v.forward);
-        glUniform1i(program.uniform("orthographic"), v.orthographic);
-        glUniform1f(program.uniform("depth_range"), v.depth_range);
-        set3("light_intensity", rsm.light.intensity);
-        glUniform4f(program.uniform("light_profile"), float(int(rsm.light.type)), std::cos(rsm.light.outer_cone),
-                    std::cos(rsm.light.inner_cone), rsm.light.falloff == PunctualLight::Falloff::cosine ? 1.0f : 0.0f);
-        glUniform1f(program.uniform("shadow_bias"), s.shadow_bias);
-        glUniform1f(program.uniform("texel_angle"), v.orthographic ? 0.0f : 2.0f * glm::length(v.right) / rsm.resolution);
-        glUniform2i(program.uniform("size"), g.width, g.height);
-        glUniform1i(program.uniform("subsample"), k);
-        glUniform1i(program.uniform("resolution"), rsm.resolution);
-        glUniform1i(program.uniform("pattern_count"), int(pattern.dx.size()));
-        glUniform1f(program.uniform("pattern_scale"), float(pattern.scale));
-        glUniform1i(program.uniform("trace_pixel"), s.trace_pixel);
-        set3("eye", s.eye);
-        glUniform1f(program.uniform("normal_tolerance"), s.normal_tolerance);
-        glUniform1f(program.uniform("depth_tolerance"), s.depth_tolerance);
-        glUniform1i(program.uniform("glossy_receivers"), !g.glossy.empty());
+        // One program per mode (compute_program says why: the interpolating pass ran 1.6x longer
+        // with the others' code in it), and with the glossy lobe only where a receiver has one.
+        const std::string glossy = std::string("GLOSSY_RECEIVERS ") + (g.glossy.empty() ? "0" : "1");
+        const auto use = [&](int mode) {
+            const Program& program = compute_program("rsm_gather.comp", {"MODE " + std::to_string(mode), glossy});
+            program.use();
+            const auto set3 = [&](const char* name, vec3 x) { glUniform3f(program.uniform(name), x.x, x.y, x.z); };
+            set3("light_eye", v.eye);
+            set3("light_right", v.right / glm::dot(v.right, v.right));
+            set3("light_up", v.up / glm::dot(v.up, v.up));
+            set3("light_forward", v.forward);
+            glUniform1i(program.uniform("orthographic"), v.orthographic);
+            glUniform1f(program.uniform("depth_range"), v.depth_range);
+            set3("light_intensity", rsm.light.intensity);
+            glUniform4f(program.uniform("light_profile"), float(int(rsm.light.type)), std::cos(rsm.light.outer_cone),
+                        std::cos(rsm.light.inner_cone), rsm.light.falloff == PunctualLight::Falloff::cosine ? 1.0f : 0.0f);
+            glUniform1f(program.uniform("shadow_bias"), s.shadow_bias);
+            glUniform1f(program.uniform("texel_angle"), v.orthographic ? 0.0f : 2.0f * glm::length(v.right) / rsm.resolution);
+            glUniform2i(program.uniform("size"), g.width, g.height);
+            glUniform1i(program.uniform("subsample"), k);
+            glUniform1i(program.uniform("resolution"), rsm.resolution);
+            glUniform1i(program.uniform("pattern_count"), int(pattern.dx.size()));
+            glUniform1f(program.uniform("pattern_scale"), float(pattern.scale));
+            glUniform1i(program.uniform("trace_pixel"), s.trace_pixel);
+            set3("eye", s.eye);
+            glUniform1f(program.uniform("normal_tolerance"), s.normal_tolerance);
+            glUniform1f(program.uniform("depth_tolerance"), s.depth_tolerance);
+        };
         const auto dispatch = [&](int mode, int w, int h) {
-            glUniform1i(program.uniform("mode"), mode);
+            use(mode);
             if (w > 0 && h > 0) glDispatchCompute(GLuint((w + 7) / 8), GLuint((h + 7) / 8), 1);
             glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT | GL_TEXTURE_FETCH_BARRIER_BIT);
         };
@@ -262,7 +266,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
             uint32_t count = 0;
             glMemoryBarrier(GL_BUFFER_UPDATE_BARRIER_BIT);
             glGetNamedBufferSubData(recompute_buffer.id(), 0, sizeof(count), &count);
-            glUniform1i(program.uniform("mode"), 3);
+            use(3);
             if (count > 0) glDispatchCompute(GLuint((count + 63) / 64), 1, 1);
             glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
         }

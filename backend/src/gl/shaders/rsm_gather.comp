@@ -27,7 +27,9 @@ layout(std430, binding = 6) writeonly buffer Low { vec4 low_out[]; };
 layout(std430, binding = 7) writeonly buffer Trace { vec4 trace[]; };  // the traced pixel's samples
 layout(std430, binding = 8) buffer Recompute { uint recompute_count; uint recompute[]; };
 
-uniform int mode;
+// Compiled in (gl/program.h: compute_program says why): MODE, and GLOSSY_RECEIVERS, whether any
+// receiver has a glossy lobe (else the sample loop leaves the lobe out).
+const int mode = MODE;
 uniform ivec2 size;
 uniform int subsample;
 uniform int resolution;
@@ -44,7 +46,6 @@ uniform float shadow_bias;
 uniform float texel_angle;     // perspective: the angle one texel spans at the centre
 uniform vec3 eye;
 uniform float normal_tolerance, depth_tolerance;
-uniform bool glossy_receivers;  // any receiver with a glossy lobe: else the loop leaves the lobe out
 
 
 // x's position in the map in texels (row 0 at the top), and whether it is in front of the light.
@@ -129,7 +130,9 @@ vec3 indirect_light(Receiver r) {
         vec3 wi;
         const vec3 e = sample_irradiance(r, s, i, uv, wi);
         irradiance += e;
-        if (glossy_receivers) lobe += e * glossy_lobe(r, wi);
+#if GLOSSY_RECEIVERS
+        lobe += e * glossy_lobe(r, wi);
+#endif
     }
     const vec3 sum = r.diffuse.rgb * irradiance + lobe;
     return any(isnan(sum)) || any(isinf(sum)) ? vec3(0.0) : sum;

@@ -20,17 +20,16 @@ layout(std430, binding = 4) writeonly buffer Sums { vec4 sums[]; };
 
 uniform ivec2 size;
 uniform int vpl_count, shared_count;
+uniform int glossy_first;  // the VPLs: the lights' merged ones, the diffuse ones, then from here the glossy ones
 uniform int interleave;
 uniform int max_depth;
-uniform int clamp_mode;
 uniform float clamp_c, contribution_scale;
 uniform float shadow_bias;  // relative to the distance
 
-// VPL_PROJECTION: the projection of every map but the lights' own (which are the shared VPLs':
-// spots, point and directional lights), one of the VPLs' hemisphere projections (gl/deferred_gather.h).
-#ifndef VPL_PROJECTION
-#define VPL_PROJECTION 1
-#endif
+// Compiled in (gl/program.h: compute_program says why): VPL_PROJECTION, the projection of every map
+// but the lights' own (which are the shared VPLs': spots, point and directional lights), one of the
+// VPLs' hemisphere projections (gl/deferred_gather.h); CLAMP_MODE (vpl_common.glsl's
+// clamped_contribution); GLOSSY_RECEIVERS, whether any receiver has a glossy lobe.
 
 ShadowMap shadow_map(int k) {
     ShadowMap m;
@@ -57,16 +56,25 @@ bool visible(int map, vec3 x, vec3 ng, bool orthographic, bool shared_vpl) {
     return map < 0 || distance <= stored_distance(m, offset, projection) + distance * (shadow_bias + texel * tan_theta);
 }
 
-// Adds VPL j's contribution at receiver r, weighted w. Written without early returns: every test
-// folds into `ok`, and a pair that fails adds zero (on a SIMD driver all lanes run every instruction
-// anyway, and the masks of early returns cost more than the arithmetic they skip).
+// The kinds of VPL, one loop of main() each, and compiled into that loop's code: on a CPU driver
+// every lane runs every branch, so code for a kind the loop never meets (a spot's profile, a glossy
+// VPL's lobe) would cost as much as the code it needs (1.4x on cathedral so).
+const int kLightVpl = 0;    // the lights' merged VPLs: any emitter, the map projection each names
+const int kDiffuseVpl = 1;  // diffuse surface VPLs and area-light VPLs, maps of VPL_PROJECTION
+const int kGlossyVpl = 2;   // glossy surface VPLs, maps of VPL_PROJECTION
+
+// Adds VPL j's contribution at receiver r, weighted w; `kind` is a constant at every call. Written
+// without early returns: every test folds into `ok`, and a pair that fails adds zero (on a SIMD
+// driver all lanes run every instruction anyway, and the masks of early returns cost more than the
+// arithmetic they skip).
 void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct, inout vec3 clamped,
-         inout vec3 unclamped, bool shared_vpl) {
+         inout vec3 unclamped, const int kind) {
     const vec4 v_position = texelFetch(vpl_texels, 7 * j), v_normal = texelFetch(vpl_texels, 7 * j + 1);
     const vec4 v_intensity = texelFetch(vpl_texels, 7 * j + 2), v_lobe = texelFetch(vpl_texels, 7 * j + 3);
     const vec4 v_lobe_wi = texelFetch(vpl_texels, 7 * j + 4), v_lobe_n = texelFetch(vpl_texels, 7 * j + 5);
     const vec4 v_lobe_weight = texelFetch(vpl_texels, 7 * j + 6);
-    const int emitter = int(v_position.w);
+    const bool light = kind == kLightVpl;
+    const int emitter = light ? int(v_position.w) : 0;  // surface and area-light VPLs weigh alike
     const int bounce = int(v_normal.w);
     const bool directional = emitter == 3;
     const vec3 d = directional ? -v_normal.xyz : v_position.xyz - r.position.xyz;
@@ -78,23 +86,23 @@ void add(int j, Receiver r, float w, inout vec3 shared_direct, inout vec3 direct
               dot(d, r.ng.xyz) > 0.0 && ns_d > 0.0 && !isinf(g) && !isnan(g);
     const vec3 to_vpl = d * inversesqrt(max(d2, 1e-37));
     vec3 brdf = r.diffuse.rgb;
+#if GLOSSY_RECEIVERS
     if (r.ng.w >= 0.0) brdf = phong_brdf(r.ns.xyz, r.diffuse.rgb, r.specular.rgb, r.ng.w, r.wo.xyz, to_vpl);
+#endif
     vec3 edf = v_intensity.rgb;
-    if (emitter == 0) {
-        if (v_lobe.w >= 0.0)  // a glossy VPL: its lobe for the incident direction
-            edf += v_lobe_weight.rgb * phong_brdf(v_lobe_n.xyz, vec3(0.0), v_lobe.rgb, v_lobe.w, v_lobe_wi.xyz, -to_vpl);
-    } else if (emitter == 2) {
-        edf *= spot_profile(v_lobe_n, -dot(to_vpl, v_lobe_wi.xyz));
-    }
+    if (kind == kGlossyVpl)  // its lobe for the incident direction
+        edf += v_lobe_weight.rgb * phong_brdf(v_lobe_n.xyz, vec3(0.0), v_lobe.rgb, v_lobe.w, v_lobe_wi.xyz, -to_vpl);
+    if (light && emitter == 2) edf *= spot_profile(v_lobe_n, -dot(to_vpl, v_lobe_wi.xyz));
     ok = ok && !is_black(brdf) && !is_black(edf) &&
-         visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, shared_vpl);
+         visible(int(v_intensity.w), r.position.xyz, r.ng.xyz, directional, light);
     const float weighted_g = ok ? g * w : 0.0;  // not g * (ok ? w : 0): g may be NaN where !ok
-    if (bounce == 0) {
-        const vec3 c = edf * brdf * weighted_g;
-        if (shared_vpl) shared_direct += c; else direct += c;
+    if (light) {  // bounce 0
+        shared_direct += edf * brdf * weighted_g;
+    } else if (bounce == 0) {
+        direct += edf * brdf * weighted_g;
     } else {
         unclamped += edf * brdf * weighted_g;
-        clamped += ok ? clamped_contribution(clamp_mode, clamp_c, contribution_scale, edf, brdf, g, d2) * w : vec3(0.0);
+        clamped += ok ? clamped_contribution(CLAMP_MODE, clamp_c, contribution_scale, edf, brdf, g, d2) * w : vec3(0.0);
     }
 }
 
@@ -111,9 +119,12 @@ void main() {
     const Receiver r = receiver(i);
     const float valid = inside && r.position.w > 0.0 ? 1.0 : 0.0;  // a pixel without a receiver adds zeros
     vec3 shared_direct = vec3(0.0), direct = vec3(0.0), clamped = vec3(0.0), unclamped = vec3(0.0);
-    for (int j = 0; j < shared_count; ++j) add(j, r, valid, shared_direct, direct, clamped, unclamped, true);
-    for (int j = shared_count + subset; j < vpl_count; j += n2)
-        add(j, r, valid * float(n2), shared_direct, direct, clamped, unclamped, false);
+    for (int j = 0; j < shared_count; ++j) add(j, r, valid, shared_direct, direct, clamped, unclamped, kLightVpl);
+    // each subset takes every n2-th VPL of the diffuse ones and of the glossy ones
+    for (int j = shared_count + subset; j < glossy_first; j += n2)
+        add(j, r, valid * float(n2), shared_direct, direct, clamped, unclamped, kDiffuseVpl);
+    for (int j = glossy_first + subset; j < vpl_count; j += n2)
+        add(j, r, valid * float(n2), shared_direct, direct, clamped, unclamped, kGlossyVpl);
     if (inside) {
         sums[4 * i + 0] = vec4(shared_direct, 0.0);
         sums[4 * i + 1] = vec4(direct, 0.0);
