@@ -136,16 +136,18 @@ IsmAtlas render_ism(const Scene& scene, const IsmPoints& points, std::vector<Sha
         for (size_t i = 0; i < pool; ++i)
             for (int c = 0; c < 3; ++c) pool_xyzw[4 * i + c] = points.xyz[3 * i + c];
         device.run([&] {
-            static Program& program = *new Program(Program::compute("ism_splat.comp"));
+            const Program& program = compute_program("ism_splat.comp");
             BufferObject point_buffer = make_buffer(pool_xyzw.data(), pool_xyzw.size() * sizeof(float));
             BufferObject caster_buffer = make_buffer(gl_casters.data(), gl_casters.size() * sizeof(GlCaster));
+            const Texture point_texture = texel_view(point_buffer.id(), pool, "the ISM points");
+            const Texture caster_texture = texel_view(caster_buffer.id(), size_t(tiles) * 4, "the ISM casters (4 each)");
             // the distances' bits in an r32ui image: as large as a texture may be, and atomicMin-able
             Texture atlas_image = make_texture_2d(GL_R32UI, w, h);
             const uint32_t nothing = std::bit_cast<uint32_t>(kNothing);
             glClearTexImage(atlas_image.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, &nothing);
             glBindImageTexture(0, atlas_image.id(), 0, GL_FALSE, 0, GL_READ_WRITE, GL_R32UI);
-            glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, point_buffer.id());
-            glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, caster_buffer.id());
+            glBindTextureUnit(1, point_texture.id());
+            glBindTextureUnit(2, caster_texture.id());
             program.use();
             glUniform1i(program.uniform("points_per_vpl"), s.points_per_vpl);
             glUniform1i(program.uniform("pool_size"), int(pool));
