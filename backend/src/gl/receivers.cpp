@@ -29,7 +29,6 @@ void pack_receivers(const GBuffer& g, GlReceiver* out) {  // g.receivers.size() 
         put(o.diffuse, r.diffuse);
         put(o.specular, ks);
         put(o.wo, wo);
-        put(o.weight, r.weight);
     }
 }
 
@@ -83,7 +82,7 @@ Texture texel_view(GLuint buffer, size_t texels, const char* what) {
 }
 
 Texture receiver_texels(const GBuffer& g, uint64_t key) {
-    check_texels(g.receivers.size() * kTexelsPerReceiver, "the receivers (7 per pixel)");  // before they are uploaded
+    check_texels(g.receivers.size() * kTexelsPerReceiver, "the receivers (6 per pixel)");  // before they are uploaded
     return make_buffer_texture(GL_RGBA32F, resident_receivers(g, key));
 }
 

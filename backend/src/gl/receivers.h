@@ -10,7 +10,7 @@
 namespace ml::gl {
 
 struct alignas(16) GlReceiver {
-    float position[4], ng[4], ns[4], diffuse[4], specular[4], wo[4], weight[4];
+    float position[4], ng[4], ns[4], diffuse[4], specular[4], wo[4];  // the weight stays on the CPU
 };
 
 // The receivers of `gbuffer` as a storage buffer on the device (GL thread only). The last G-buffer

@@ -9,11 +9,10 @@ const float kInvTwoPi = 0.159154943091895;
 struct Receiver {
     vec4 position;  // xyz; w: camera-path segments up to here (0: no receiver)
     vec4 ng;        // geometric normal on the viewer's side; w: the glossy exponent (< 0: no glossy lobe)
-    vec4 ns;        // shading normal; w: luminance of weight (unused here)
+    vec4 ns;        // shading normal
     vec4 diffuse;   // kd / pi
     vec4 specular;  // ks of the glossy lobe
-    vec4 wo;        // towards the viewer (glossy receivers)
-    vec4 weight;    // mirror reflectances on the way, over the samples per pixel
+    vec4 wo;        // towards the viewer (glossy receivers); the weight (mirrors on the way) stays on the CPU
 };
 
 struct Vpl {
