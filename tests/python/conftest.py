@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -27,6 +28,16 @@ def load_generator() -> ModuleType:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def give_material(path: Path, mesh: str, material: dict) -> None:
+    """Appends `material` (glTF JSON) to the scene file at `path` and gives it to every primitive of
+    the mesh named `mesh`: a variant of a generated scene with one surface changed."""
+    doc = json.loads(path.read_text())
+    doc["materials"].append(material)
+    for primitive in next(m for m in doc["meshes"] if m["name"] == mesh)["primitives"]:
+        primitive["material"] = len(doc["materials"]) - 1
+    path.write_text(json.dumps(doc))
 
 
 def relmse(image: np.ndarray, reference: np.ndarray) -> float:

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
+from conftest import give_material
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = ROOT / "scenes"
@@ -160,16 +161,11 @@ def dark_block(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Sessio
     its silhouettes the indirect light jumps seventy-fold, so whatever a filter mixes in shows."""
     out = tmp_path_factory.mktemp("dark_block")
     generator.cornell_box().write(out)
-    path = out / "cornell-box.gltf"
-    doc = json.loads(path.read_text())
-    doc["materials"].append({"name": "dark", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
-                                                                     "metallicFactor": 0.0, "roughnessFactor": 1.0},
-                             "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}})
-    block = next(m for m in doc["meshes"] if m["name"] == "tall_block")
-    for primitive in block["primitives"]:
-        primitive["material"] = len(doc["materials"]) - 1
-    path.write_text(json.dumps(doc))
-    return ml.Session(str(path))
+    give_material(out / "cornell-box.gltf", "tall_block",
+                  {"name": "dark", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
+                                                            "metallicFactor": 0.0, "roughnessFactor": 1.0},
+                   "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}})
+    return ml.Session(str(out / "cornell-box.gltf"))
 
 
 def test_the_geometry_filter_keeps_depth_edges_sharp(dark_block: ml.Session) -> None:

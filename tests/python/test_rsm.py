@@ -4,7 +4,6 @@ against the full one-bounce reference (V on) the missing indirect occlusion is m
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
+from conftest import give_material
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 SIZE = {"width": 96, "height": 72}
@@ -71,15 +71,11 @@ def glossy_ceiling(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Se
     stays a diffuse reflector, as the paper's are), and what it shows is mostly its lobe."""
     out = tmp_path_factory.mktemp("glossy_ceiling")
     generator.cornell_spot().write(out)
-    path = out / "cornell-spot.gltf"
-    doc = json.loads(path.read_text())
-    doc["materials"].append({"name": "glossy", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
-                                                                       "metallicFactor": 0.0, "roughnessFactor": 0.4},
-                             "extensions": {"KHR_materials_specular": {"specularFactor": 1.0}}})
-    for primitive in next(m for m in doc["meshes"] if m["name"] == "ceiling")["primitives"]:
-        primitive["material"] = len(doc["materials"]) - 1
-    path.write_text(json.dumps(doc))
-    return ml.Session(str(path))
+    give_material(out / "cornell-spot.gltf", "ceiling",
+                  {"name": "glossy", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
+                                                              "metallicFactor": 0.0, "roughnessFactor": 0.4},
+                   "extensions": {"KHR_materials_specular": {"specularFactor": 1.0}}})
+    return ml.Session(str(out / "cornell-spot.gltf"))
 
 
 def test_glossy_receivers_reflect_the_rsm_by_their_lobe(glossy_ceiling: ml.Session) -> None:
