@@ -19,6 +19,16 @@ RasterView RasterView::of(const PinholeCamera& camera) {
     return v;
 }
 
+void set_view_uniforms(const Program& program, const RasterView& view, const std::string& prefix) {
+    const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform((prefix + name).c_str()), v.x, v.y, v.z); };
+    set3("eye", view.eye);
+    set3("right", view.right / glm::dot(view.right, view.right));
+    set3("up", view.up / glm::dot(view.up, view.up));
+    set3("forward", view.forward);
+    glUniform1i(program.uniform((prefix + "orthographic").c_str()), view.orthographic);
+    glUniform1f(program.uniform((prefix + "depth_range").c_str()), view.depth_range);
+}
+
 std::vector<Hit> raster_hits(const Scene& scene, uint64_t scene_key, const RasterView& view) {
     const int w = view.width, h = view.height;
     std::vector<uint32_t> texels = Device::get().run([&] {
@@ -42,14 +52,7 @@ std::vector<Hit> raster_hits(const Scene& scene, uint64_t scene_key, const Raste
         glClearBufferfv(GL_DEPTH, 0, &far_depth);
 
         program.use();
-        const auto set3 = [&](const char* name, vec3 v) { glUniform3f(program.uniform(name), v.x, v.y, v.z); };
-        // The shader divides by the film axes' lengths: it takes them as right / |right|^2.
-        set3("eye", view.eye);
-        set3("right", view.right / glm::dot(view.right, view.right));
-        set3("up", view.up / glm::dot(view.up, view.up));
-        set3("forward", view.forward);
-        glUniform1i(program.uniform("orthographic"), view.orthographic);
-        glUniform1f(program.uniform("depth_range"), view.depth_range);
+        set_view_uniforms(program, view);
         glUniform1f(program.uniform("near_plane"), 1e-4f * std::max(scene.bounds.diagonal(), 1e-30f));
         geometry.draw();
 

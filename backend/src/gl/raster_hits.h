@@ -5,8 +5,10 @@
 // that a G-buffer made from them (cpu/vpl_gather.h: make_gbuffer) matches the ray-traced one pixel
 // by pixel; for a light, its view (the reflective shadow map).
 #include <cstdint>
+#include <string>
 #include <vector>
 
+#include "gl/program.h"
 #include "rt/bvh.h"
 #include "scene/pinhole_camera.h"
 #include "scene/scene.h"
@@ -24,6 +26,11 @@ struct RasterView {
 
     static RasterView of(const PinholeCamera& camera);
 };
+
+// The view as a shader's uniforms, each name after `prefix`: eye, forward, orthographic, depth_range,
+// and right and up divided by their squared lengths (shaders/visibility.vert's film coordinates are
+// then dot products). On the program in use, on the GL thread.
+void set_view_uniforms(const Program& program, const RasterView& view, const std::string& prefix = "");
 
 // Row 0 at the top, like every image of the project. Pixels that see nothing have no triangle.
 std::vector<Hit> raster_hits(const Scene& scene, uint64_t scene_key, const RasterView& view);

@@ -35,10 +35,10 @@ void pack_receivers(const GBuffer& g, GlReceiver* out) {  // g.receivers.size() 
 // The texels the device's buffer textures hold.
 size_t max_texels() { return size_t(std::max(0, Device::get().info().max_texture_buffer_size)); }
 
-void check_texels(size_t texels, const char* what) {
+void check_texels(size_t texels, const std::string& what) {
     const size_t most = max_texels();
     if (texels > most)
-        throw std::invalid_argument(std::string(what) + " need " + std::to_string(texels) +
+        throw std::invalid_argument(what + " need " + std::to_string(texels) +
                                     " texels, more than the device's " + std::to_string(most) +
                                     " in a buffer texture: use a lower resolution");
 }
@@ -82,7 +82,8 @@ Texture texel_view(GLuint buffer, size_t texels, const char* what) {
 }
 
 Texture receiver_texels(const GBuffer& g, uint64_t key) {
-    check_texels(g.receivers.size() * kTexelsPerReceiver, "the receivers (6 per pixel)");  // before they are uploaded
+    check_texels(g.receivers.size() * kTexelsPerReceiver,  // before they are uploaded
+                 "the receivers (" + std::to_string(kTexelsPerReceiver) + " per pixel)");
     return make_buffer_texture(GL_RGBA32F, resident_receivers(g, key));
 }
 

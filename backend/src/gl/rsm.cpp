@@ -232,12 +232,7 @@ RsmImages rsm_gather(const GBuffer& g, const ReflectiveShadowMap& rsm, const Rsm
             const Program& program = compute_program("rsm_gather.comp", {"MODE " + std::to_string(mode), glossy});
             program.use();
             const auto set3 = [&](const char* name, vec3 x) { glUniform3f(program.uniform(name), x.x, x.y, x.z); };
-            set3("light_eye", v.eye);
-            set3("light_right", v.right / glm::dot(v.right, v.right));
-            set3("light_up", v.up / glm::dot(v.up, v.up));
-            set3("light_forward", v.forward);
-            glUniform1i(program.uniform("orthographic"), v.orthographic);
-            glUniform1f(program.uniform("depth_range"), v.depth_range);
+            set_view_uniforms(program, v, "light_");
             set3("light_intensity", rsm.light.intensity);
             glUniform4f(program.uniform("light_profile"), float(int(rsm.light.type)), std::cos(rsm.light.outer_cone),
                         std::cos(rsm.light.inner_cone), rsm.light.falloff == PunctualLight::Falloff::cosine ? 1.0f : 0.0f);

@@ -38,8 +38,7 @@ uniform float pattern_scale;
 uniform int trace_pixel;
 // the light's view (gl/raster_hits.h RasterView), its axes divided by their squared lengths
 uniform vec3 light_eye, light_right, light_up, light_forward;
-uniform bool orthographic;
-uniform float depth_range;
+uniform bool light_orthographic;
 uniform vec3 light_intensity;  // spot: I (W/sr); directional: E (W/m^2)
 uniform vec4 light_profile;    // spot_profile's (type, cos outer, cos inner, falloff)
 uniform float shadow_bias;
@@ -51,7 +50,7 @@ uniform float normal_tolerance, depth_tolerance;
 // x's position in the map in texels (row 0 at the top), and whether it is in front of the light.
 bool project(vec3 x, out vec2 uv) {
     const vec3 d = x - light_eye;
-    const float w = orthographic ? 1.0 : dot(d, light_forward);
+    const float w = light_orthographic ? 1.0 : dot(d, light_forward);
     const vec2 film = vec2(dot(d, light_right), dot(d, light_up)) / w;
     uv = vec2(film.x + 1.0, 1.0 - film.y) * (0.5 * float(resolution));
     return w > 0.0;
@@ -67,18 +66,18 @@ vec3 direct_light(Receiver r) {
     if (!project(r.position.xyz, uv)) return vec3(0.0);
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(resolution)))) return vec3(0.0);
     const vec3 d = r.position.xyz - light_eye;
-    const vec3 wi = orthographic ? -light_forward : -normalize(d);  // towards the light
+    const vec3 wi = light_orthographic ? -light_forward : -normalize(d);  // towards the light
     const float cos_x = dot(wi, r.ns.xyz);
     if (!(cos_x > 0.0) || !(dot(wi, r.ng.xyz) > 0.0)) return vec3(0.0);
     const int texel = int(uv.y) * resolution + int(uv.x);
     const bool surface = texelFetch(rsm_texels, 3 * texel).w > 0.0;
     const float stored = texelFetch(rsm_texels, 3 * texel + 1).w;
-    const float distance = orthographic ? dot(d, light_forward) : length(d);
+    const float distance = light_orthographic ? dot(d, light_forward) : length(d);
     const float cos_n = max(abs(dot(wi, r.ng.xyz)), 0.05);
     const float slope = texel_angle * sqrt(1.0 - cos_n * cos_n) / cos_n;
     if (surface && distance > stored + distance * (shadow_bias + slope)) return vec3(0.0);
     vec3 radiance = brdf_towards(r, wi) * light_intensity * cos_x;
-    if (!orthographic) radiance *= spot_profile(light_profile, dot(normalize(d), light_forward)) / dot(d, d);
+    if (!light_orthographic) radiance *= spot_profile(light_profile, dot(normalize(d), light_forward)) / dot(d, d);
     return radiance;
 }
 
