@@ -435,7 +435,8 @@ def save_image(mi: Any, path: Path, image: np.ndarray) -> list[str]:
     bitmap = mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32))
     bitmap.write(str(path.with_suffix(".exr")))
     mi.util.write_bitmap(str(path.with_suffix(".png")), bitmap)  # sRGB, 8 bits
-    return [str(path.with_suffix(".exr").relative_to(ROOT)), str(path.with_suffix(".png").relative_to(ROOT))]
+    files = [path.with_suffix(".exr"), path.with_suffix(".png")]
+    return [str(f.relative_to(ROOT)) if f.is_relative_to(ROOT) else str(f) for f in files]
 
 
 def machine() -> dict[str, Any]:

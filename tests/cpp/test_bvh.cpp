@@ -2,6 +2,8 @@
 // origin offset lets a ray leave its surface, and no more, from a 0.1 mm scene to a 10 km one.
 #include <gtest/gtest.h>
 
+#include <bit>
+
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "rt/bvh.h"
@@ -55,6 +57,49 @@ TEST(Bvh, PacketAndStreamAgreeWithScalar) {
     }
     EXPECT_GT(n_hits, 100);
     EXPECT_LT(n_hits, 900);
+}
+
+// The path tracer traces a pixel's samples as packets of any occupancy, and promises the same
+// image for any split of its samples into passes: so a packet's hits must equal single rays' bit
+// for bit, for coherent rays (a camera's) and scattered ones, whatever lanes are live.
+TEST(Bvh, MaskedPacketsEqualSingleRaysBitForBit) {
+    const TriangleMesh mesh = box(2.0f, vec3(0.0f));
+    const Bvh bvh(mesh);
+    Rng rng(11);
+    int hits_seen = 0, blocked_seen = 0;
+    for (int round = 0; round < 2000; ++round) {
+        const bool coherent = round % 2 == 0;
+        const int n = 1 + int(rng.uniform() * Bvh::kPacketSize);
+        const uint32_t live = rng.next_u32() | (round % 3 == 0 ? 0xFFFFu : 0u);
+        const vec3 eye = vec3(rng.uniform(), rng.uniform(), rng.uniform()) * 1.6f - 0.8f;
+        const vec3 axis = sample_uniform_sphere(rng.uniform2());
+        Ray rays[Bvh::kPacketSize];
+        for (int k = 0; k < n; ++k) {
+            const vec3 d = coherent ? axis + 0.05f * sample_uniform_sphere(rng.uniform2()) : sample_uniform_sphere(rng.uniform2());
+            rays[k] = {coherent ? eye : vec3(rng.uniform(), rng.uniform(), rng.uniform()) * 1.6f - 0.8f, d,
+                       rng.uniform() < 0.5f ? kInfinity : rng.uniform() * 2.0f};
+        }
+        Hit hits[Bvh::kPacketSize];
+        bvh.intersect_packet(std::span<const Ray>(rays, n), live, std::span<Hit>(hits, n), coherent);
+        const uint32_t blocked = bvh.occluded_packet(std::span<const Ray>(rays, n), live);
+        for (int k = 0; k < n; ++k) {
+            if (!(live >> k & 1u)) {
+                EXPECT_FALSE(blocked >> k & 1u);
+                EXPECT_FALSE(hits[k]) << "a dead lane was written";
+                continue;
+            }
+            const Hit single = bvh.intersect(rays[k]);
+            ASSERT_EQ(single.triangle, hits[k].triangle) << round << " " << k;
+            EXPECT_EQ(std::bit_cast<uint32_t>(single.t), std::bit_cast<uint32_t>(hits[k].t));
+            EXPECT_EQ(std::bit_cast<uint32_t>(single.u), std::bit_cast<uint32_t>(hits[k].u));
+            EXPECT_EQ(std::bit_cast<uint32_t>(single.v), std::bit_cast<uint32_t>(hits[k].v));
+            EXPECT_EQ(bvh.occluded(rays[k]), bool(blocked >> k & 1u));
+            hits_seen += bool(single);
+            blocked_seen += bool(blocked >> k & 1u);
+        }
+    }
+    EXPECT_GT(hits_seen, 1000);
+    EXPECT_GT(blocked_seen, 1000);
 }
 
 TEST(Bvh, ClosedBoxIsWatertight) {

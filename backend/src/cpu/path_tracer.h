@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "core/rng.h"
@@ -61,6 +62,21 @@ public:
     vec3 radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
                   const vec2* first_light = nullptr) const;
 
+    // One path to trace: its camera ray and random numbers in, its radiance out.
+    struct PathSample {
+        Ray ray;
+        Rng rng;
+        const vec2* first_light = nullptr;
+        FirstHit* first_hit = nullptr;
+        PathTrace* trace = nullptr;
+        vec3 radiance{0.0f};
+    };
+    // Up to Bvh::kPacketSize paths in lock step, segment by segment, so that their rays reach
+    // Embree as packets: a pixel's samples start together, and their camera rays and light
+    // connections stay coherent. Each path draws from its own rng as it would alone, and gets the
+    // radiance that the single-path call above returns.
+    void radiance(std::span<PathSample> paths, uint64_t& rays) const;
+
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
     // `threads` threads. Pixel (x, y), sample s draws from Rng(hash(seed, pixel), s); its position in
     // the pixel is point s of the pixel's Sobol' (0,2)-sequence and its first light sample point s of
@@ -70,6 +86,15 @@ public:
                      std::vector<PathTrace>* traces, const std::atomic<bool>* cancel) const;
 
 private:
+    struct PathState;
+    struct Vertex {
+        bool connects;   // a light connection waits in the state's shadow ray
+        bool continues;  // the ray now holds the path's next segment
+    };
+    // The vertex that `hit` of segment `depth` makes: its emission, its light connection (not yet
+    // traced) and the next segment by BSDF sampling, which replaces `ray`.
+    Vertex shade(PathSample& path, PathState& state, Ray& ray, const Hit& hit, int depth) const;
+
     const Scene& scene_;
     const Bvh& bvh_;
     const LightSampler& lights_;

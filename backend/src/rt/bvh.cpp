@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <bit>
 #include <cstddef>
 #include <stdexcept>
 #include <string>
@@ -14,6 +15,37 @@ void check_device(RTCDevice device, const char* what) {
     const RTCError error = rtcGetDeviceError(device);
     if (error != RTC_ERROR_NONE) throw std::runtime_error(std::string("Embree: ") + what + " failed (error " +
                                                           std::to_string(static_cast<int>(error)) + ")");
+}
+
+// Below this many live rays a packet traces them one by one: a packet's traversal costs about the
+// same with few lanes live as with all of them.
+constexpr int kPacketMinLive = 4;
+
+template <class RayK>
+void set_lane(RayK& r, int k, const Ray& ray) {
+    r.org_x[k] = ray.origin.x;
+    r.org_y[k] = ray.origin.y;
+    r.org_z[k] = ray.origin.z;
+    r.dir_x[k] = ray.direction.x;
+    r.dir_y[k] = ray.direction.y;
+    r.dir_z[k] = ray.direction.z;
+    r.tnear[k] = 0.0f;
+    r.tfar[k] = ray.tmax;
+    r.time[k] = 0.0f;
+    r.mask[k] = 0xFFFFFFFFu;
+    r.id[k] = 0;
+    r.flags[k] = 0;
+}
+
+Hit hit_of(const RTCRayHit16& packet, int k) {
+    Hit hit;
+    if (packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) {
+        hit.triangle = packet.hit.primID[k];
+        hit.t = packet.ray.tfar[k];
+        hit.u = packet.hit.u[k];
+        hit.v = packet.hit.v[k];
+    }
+    return hit;
 }
 
 RTCRay to_rtc(const Ray& ray) {
@@ -106,33 +138,59 @@ void Bvh::intersect(std::span<const Ray> rays, std::span<Hit> hits) const {
         alignas(64) RTCRayHit16 packet;
         for (size_t k = 0; k < 16; ++k) {
             valid[k] = k < n ? -1 : 0;
-            const Ray& ray = rays[start + std::min(k, n - 1)];
-            packet.ray.org_x[k] = ray.origin.x;
-            packet.ray.org_y[k] = ray.origin.y;
-            packet.ray.org_z[k] = ray.origin.z;
-            packet.ray.dir_x[k] = ray.direction.x;
-            packet.ray.dir_y[k] = ray.direction.y;
-            packet.ray.dir_z[k] = ray.direction.z;
-            packet.ray.tnear[k] = 0.0f;
-            packet.ray.tfar[k] = ray.tmax;
-            packet.ray.time[k] = 0.0f;
-            packet.ray.mask[k] = 0xFFFFFFFFu;
-            packet.ray.id[k] = 0;
-            packet.ray.flags[k] = 0;
+            set_lane(packet.ray, int(k), rays[start + std::min(k, n - 1)]);
             packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         }
         rtcIntersect16(valid, scene_, &context, &packet);
-        for (size_t k = 0; k < n; ++k) {
-            Hit& hit = hits[start + k];
-            hit = Hit{};
-            if (packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) {
-                hit.triangle = packet.hit.primID[k];
-                hit.t = packet.ray.tfar[k];
-                hit.u = packet.hit.u[k];
-                hit.v = packet.hit.v[k];
-            }
-        }
+        for (size_t k = 0; k < n; ++k) hits[start + k] = hit_of(packet, int(k));
     }
+}
+
+void Bvh::intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<Hit> hits, bool coherent) const {
+    if (rays.size() > size_t(kPacketSize) || hits.size() < rays.size())
+        throw std::invalid_argument("Bvh::intersect_packet: more than 16 rays, or too few hits");
+    live &= (1u << rays.size()) - 1u;
+    if (std::popcount(live) < kPacketMinLive) {
+        for (uint32_t m = live; m; m &= m - 1) hits[std::countr_zero(m)] = intersect(rays[std::countr_zero(m)]);
+        return;
+    }
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(64) int valid[16];
+    alignas(64) RTCRayHit16 packet;
+    for (int k = 0; k < 16; ++k) {
+        const bool on = live >> k & 1u;
+        valid[k] = on ? -1 : 0;
+        if (on) set_lane(packet.ray, k, rays[k]);
+        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, scene_, &context, &packet);
+    for (uint32_t m = live; m; m &= m - 1) hits[std::countr_zero(m)] = hit_of(packet, std::countr_zero(m));
+}
+
+uint32_t Bvh::occluded_packet(std::span<const Ray> rays, uint32_t live) const {
+    if (rays.size() > size_t(kPacketSize)) throw std::invalid_argument("Bvh::occluded_packet: more than 16 rays");
+    live &= (1u << rays.size()) - 1u;
+    uint32_t blocked = 0;
+    if (std::popcount(live) < kPacketMinLive) {
+        for (uint32_t m = live; m; m &= m - 1)
+            if (occluded(rays[std::countr_zero(m)])) blocked |= m & -m;
+        return blocked;
+    }
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    alignas(64) int valid[16];
+    alignas(64) RTCRay16 packet;
+    for (int k = 0; k < 16; ++k) {
+        const bool on = live >> k & 1u;
+        valid[k] = on ? -1 : 0;
+        if (on) set_lane(packet, k, rays[k]);
+    }
+    rtcOccluded16(valid, scene_, &context, &packet);
+    for (uint32_t m = live; m; m &= m - 1)
+        if (packet.tfar[std::countr_zero(m)] < 0.0f) blocked |= m & -m;
+    return blocked;
 }
 
 void Bvh::occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const {

@@ -55,6 +55,15 @@ public:
     void intersect(std::span<const Ray> rays, std::span<Hit> hits) const;
     // Occlusion of many rays at once (Embree's stream API); occluded[i] = 1 when ray i is blocked.
     void occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const;
+    // Up to kPacketSize rays traced together, rays[i] only where bit i of `live` is set (hits[i] of
+    // the others is left as it was). Enough live rays go as one Embree packet of 16: for a pixel's
+    // samples in lock step that costs a quarter of 16 single camera rays and a third of 16 single
+    // shadow rays (cornell-box); a few stragglers go one by one. `coherent`: the rays start close
+    // together and point alike (camera rays), which Embree's packet traversal exploits.
+    static constexpr int kPacketSize = 16;
+    void intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<Hit> hits, bool coherent) const;
+    // The same for occlusion: bit i of the result is set when live ray i is blocked.
+    uint32_t occluded_packet(std::span<const Ray> rays, uint32_t live) const;
     // The same in place, for rays that mostly share an end (a VPL's rays to a tile of receivers):
     // traced as coherent packets, each ray's blocked() set.
     void occluded(std::span<OcclusionRay> rays) const;
