@@ -86,7 +86,10 @@ void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
         for (uint32_t m = live; m; m &= m - 1) {
             const int k = std::countr_zero(m);
             const Vertex v = shade(paths[k], state[k], segment[k], hit[k], depth);
-            if (v.connects) connect |= m & -m, shadow[k] = state[k].shadow;
+            if (v.connects) {
+                connect |= m & -m;
+                shadow[k] = state[k].shadow;
+            }
             if (!v.continues) live &= ~(m & -m);
         }
         if (!connect) continue;
