@@ -12,6 +12,9 @@ namespace {
 
 constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": the pixel's R2 rotation
 constexpr uint64_t kJitterShiftStream = 0x536f626f6c787221ull;  // "Sobolxr!": its (0,2)-sequence's scramble
+// A pixel's samples go in lock step from this many on; fewer are traced one by one, which the
+// bookkeeping of the lock step would slow down (measured at 4 spp: 5-10%).
+constexpr int kMinPacketPaths = 8;
 
 }  // namespace
 
@@ -56,9 +59,28 @@ struct PathTracer::PathState {
 vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
                           const vec2* first_light) const {
     PathSample path{ray, rng, first_light, first_hit, trace};
-    radiance(std::span<PathSample>(&path, 1), rays);
+    PathState state;
+    state.prev_position = ray.origin;
+    for (int depth = 1;; ++depth) {
+        const Hit hit = bvh_.intersect(ray);
+        ++rays;
+        const Vertex v = shade(path, state, ray, hit, depth);
+        if (v.connects) {
+            ++rays;
+            connect(path, state, !bvh_.occluded(state.shadow));
+        }
+        if (!v.continues) break;
+    }
     rng = path.rng;
     return path.radiance;
+}
+
+void PathTracer::connect(PathSample& path, const PathState& state, bool free) const {
+    if (free) path.radiance += state.shadow_contribution;
+    if (path.trace)
+        path.trace->segments.push_back({state.prev_position, state.shadow_end,
+                                        free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
+                                        free ? state.shadow_contribution : vec3(0.0f)});
 }
 
 void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
@@ -82,29 +104,22 @@ void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
         else
             for (uint32_t m = live; m; m &= m - 1) hit[std::countr_zero(m)] = bvh_.intersect(segment[std::countr_zero(m)]);
         rays += std::popcount(live);
-        uint32_t connect = 0;  // the paths with a light connection to test
+        uint32_t connecting = 0;  // the paths with a light connection to test
         for (uint32_t m = live; m; m &= m - 1) {
             const int k = std::countr_zero(m);
             const Vertex v = shade(paths[k], state[k], segment[k], hit[k], depth);
             if (v.connects) {
-                connect |= m & -m;
+                connecting |= m & -m;
                 shadow[k] = state[k].shadow;
             }
             if (!v.continues) live &= ~(m & -m);
         }
-        if (!connect) continue;
+        if (!connecting) continue;
         // Light connections share their end (a small light) and go as packets at every depth.
-        const uint32_t blocked = bvh_.occluded_packet(std::span<const Ray>(shadow, n), connect);
-        rays += std::popcount(connect);
-        for (uint32_t m = connect; m; m &= m - 1) {
-            const int k = std::countr_zero(m);
-            const bool free = !(blocked & (m & -m));
-            if (free) paths[k].radiance += state[k].shadow_contribution;
-            if (paths[k].trace)
-                paths[k].trace->segments.push_back({state[k].prev_position, state[k].shadow_end,
-                                                    free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
-                                                    free ? state[k].shadow_contribution : vec3(0.0f)});
-        }
+        const uint32_t blocked = bvh_.occluded_packet(std::span<const Ray>(shadow, n), connecting);
+        rays += std::popcount(connecting);
+        for (uint32_t m = connecting; m; m &= m - 1)
+            connect(paths[std::countr_zero(m)], state[std::countr_zero(m)], !(blocked & (m & -m)));
     }
 }
 
@@ -233,7 +248,12 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                         if (traced && traces && s < uint32_t(trace_paths)) trace = &traces->emplace_back();
                         paths[k] = {camera.ray(x + jitter.x, y + jitter.y), rng, &first_light[k], &first[k], trace};
                     }
-                    radiance(std::span<PathSample>(paths, n), rays);
+                    if (n >= kMinPacketPaths)
+                        radiance(std::span<PathSample>(paths, n), rays);
+                    else  // too few to pay for the lock step
+                        for (int k = 0; k < n; ++k)
+                            paths[k].radiance = radiance(paths[k].ray, paths[k].rng, rays, paths[k].first_hit,
+                                                         paths[k].trace, paths[k].first_light);
                     for (int k = 0; k < n; ++k) {
                         for (int c = 0; c < 3; ++c) {
                             acc.color[3 * pixel + c] += paths[k].radiance[c];

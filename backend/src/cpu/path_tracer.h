@@ -94,6 +94,8 @@ private:
     // The vertex that `hit` of segment `depth` makes: its emission, its light connection (not yet
     // traced) and the next segment by BSDF sampling, which replaces `ray`.
     Vertex shade(PathSample& path, PathState& state, Ray& ray, const Hit& hit, int depth) const;
+    // The waiting light connection counted, once its shadow ray is known to be `free` or blocked.
+    void connect(PathSample& path, const PathState& state, bool free) const;
 
     const Scene& scene_;
     const Bvh& bvh_;
