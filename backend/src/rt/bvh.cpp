@@ -4,6 +4,7 @@
 
 #include <bit>
 #include <cstddef>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -20,8 +21,6 @@ void check_device(RTCDevice device, const char* what) {
 // Below this many live rays a packet traces them one by one: a packet's traversal costs about the
 // same with few lanes live as with all of them (thresholds of 4 and 8 measured alike).
 constexpr int kPacketMinLive = 4;
-// A packet's dead lanes carry a copy of a live lane's ray: Embree's SIMD arithmetic runs on every
-// lane, and with whatever lay on the stack left there, a 4 spp render took 1.6x as long.
 
 template <class RayK>
 void set_lane(RayK& r, int k, const Ray& ray) {
@@ -48,6 +47,19 @@ Hit hit_of(const RTCRayHit16& packet, int k) {
         hit.v = packet.hit.v[k];
     }
     return hit;
+}
+
+// Live lanes get their rays, `valid` marks them. Dead lanes get a copy of the first live ray:
+// Embree's SIMD arithmetic runs on every lane, and with whatever lay on the stack left there, a
+// 4 spp render took 1.6x as long.
+template <class RayK>
+void fill_packet(RayK& packet, int (&valid)[16], std::span<const Ray> rays, uint32_t live) {
+    const int first_live = std::countr_zero(live);
+    for (int k = 0; k < 16; ++k) {
+        const bool on = live >> k & 1u;
+        valid[k] = on ? -1 : 0;
+        set_lane(packet, k, rays[on ? k : first_live]);
+    }
 }
 
 RTCRay to_rtc(const Ray& ray) {
@@ -161,13 +173,8 @@ void Bvh::intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<H
     if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     alignas(64) int valid[16];
     alignas(64) RTCRayHit16 packet;
-    const int first_live = std::countr_zero(live);
-    for (int k = 0; k < 16; ++k) {
-        const bool on = live >> k & 1u;
-        valid[k] = on ? -1 : 0;
-        set_lane(packet.ray, k, rays[on ? k : first_live]);
-        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-    }
+    fill_packet(packet.ray, valid, rays, live);
+    for (int k = 0; k < 16; ++k) packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect16(valid, scene_, &context, &packet);
     for (uint32_t m = live; m; m &= m - 1) hits[std::countr_zero(m)] = hit_of(packet, std::countr_zero(m));
 }
@@ -185,12 +192,7 @@ uint32_t Bvh::occluded_packet(std::span<const Ray> rays, uint32_t live) const {
     rtcInitIntersectContext(&context);
     alignas(64) int valid[16];
     alignas(64) RTCRay16 packet;
-    const int first_live = std::countr_zero(live);
-    for (int k = 0; k < 16; ++k) {
-        const bool on = live >> k & 1u;
-        valid[k] = on ? -1 : 0;
-        set_lane(packet, k, rays[on ? k : first_live]);
-    }
+    fill_packet(packet, valid, rays, live);
     rtcOccluded16(valid, scene_, &context, &packet);
     for (uint32_t m = live; m; m &= m - 1)
         if (packet.tfar[std::countr_zero(m)] < 0.0f) blocked |= m & -m;
