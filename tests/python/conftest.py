@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import importlib.util
-import json
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -30,14 +30,13 @@ def load_generator() -> ModuleType:
     return module
 
 
-def give_material(path: Path, mesh: str, material: dict) -> None:
-    """Appends `material` (glTF JSON) to the scene file at `path` and gives it to every primitive of
-    the mesh named `mesh`: a variant of a generated scene with one surface changed."""
-    doc = json.loads(path.read_text())
-    doc["materials"].append(material)
-    for primitive in next(m for m in doc["meshes"] if m["name"] == mesh)["primitives"]:
-        primitive["material"] = len(doc["materials"]) - 1
-    path.write_text(json.dumps(doc))
+def with_material(scene: Any, mesh: str, material: Any, out: Path) -> ml.Session:
+    """A generated scene (scenes/generate.py) with every primitive of the mesh named `mesh` given
+    `material` (a generate.Material), written to `out` and opened: a variant with one surface changed."""
+    index = scene.gltf.material(material)
+    for primitive in next(m for m in scene.gltf.meshes if m["name"] == mesh)["primitives"]:
+        primitive["material"] = index
+    return ml.Session(str(scene.write(out)[0]))
 
 
 def relmse(image: np.ndarray, reference: np.ndarray) -> float:

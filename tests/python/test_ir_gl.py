@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from conftest import give_material
+from conftest import with_material
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = ROOT / "scenes"
@@ -159,13 +159,8 @@ def test_interleaving_with_the_filter_is_closer_than_without(cornell: ml.Session
 def dark_block(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
     """The Cornell box with an almost black tall block (albedo 0.01) in front of the bright walls: across
     its silhouettes the indirect light jumps seventy-fold, so whatever a filter mixes in shows."""
-    out = tmp_path_factory.mktemp("dark_block")
-    generator.cornell_box().write(out)
-    give_material(out / "cornell-box.gltf", "tall_block",
-                  {"name": "dark", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
-                                                            "metallicFactor": 0.0, "roughnessFactor": 1.0},
-                   "extensions": {"KHR_materials_specular": {"specularFactor": 0.0}}})
-    return ml.Session(str(out / "cornell-box.gltf"))
+    dark = generator.lambert("dark", (0.01, 0.01, 0.01))
+    return with_material(generator.cornell_box(), "tall_block", dark, tmp_path_factory.mktemp("dark_block"))
 
 
 def test_the_geometry_filter_keeps_depth_edges_sharp(dark_block: ml.Session) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import manylights as ml
-from conftest import give_material
+from conftest import with_material
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 SIZE = {"width": 96, "height": 72}
@@ -69,13 +69,8 @@ def test_the_missing_indirect_occlusion_is_measured(spot: ml.Session,
 def glossy_ceiling(tmp_path_factory: pytest.TempPathFactory, generator) -> ml.Session:
     """cornell-spot with a dark, glossy ceiling: the spot under it never lights it (so every RSM texel
     stays a diffuse reflector, as the paper's are), and what it shows is mostly its lobe."""
-    out = tmp_path_factory.mktemp("glossy_ceiling")
-    generator.cornell_spot().write(out)
-    give_material(out / "cornell-spot.gltf", "ceiling",
-                  {"name": "glossy", "pbrMetallicRoughness": {"baseColorFactor": [0.01, 0.01, 0.01, 1],
-                                                              "metallicFactor": 0.0, "roughnessFactor": 0.4},
-                   "extensions": {"KHR_materials_specular": {"specularFactor": 1.0}}})
-    return ml.Session(str(out / "cornell-spot.gltf"))
+    glossy = generator.Material("glossy", (0.01, 0.01, 0.01), metallic=0.0, roughness=0.4, specular=1.0)
+    return with_material(generator.cornell_spot(), "ceiling", glossy, tmp_path_factory.mktemp("glossy_ceiling"))
 
 
 def test_glossy_receivers_reflect_the_rsm_by_their_lobe(glossy_ceiling: ml.Session) -> None:
