@@ -8,7 +8,17 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
-add_compile_options(-Wall -Wextra -Wno-unused-parameter -fno-math-errno)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-psabi -fno-math-errno)
+# No a*b+c contracted into an FMA: an image is then the same bits on every CPU and at every SIMD
+# width (the path tracer's packets against its single paths, core/lanes.h).
+add_compile_options(-ffp-contract=off)
+# The package is built where it runs (`make`, the Dockerfile), so it may use all of the CPU's vector
+# units: the path tracer's packets of paths are as wide as they allow (core/lanes.h). OFF builds
+# for any x86-64 (SSE2), e.g. for an image meant to move between machines.
+option(ML_NATIVE_ARCH "Compile for the building machine's CPU (-march=native)" ON)
+if(ML_NATIVE_ARCH)
+  add_compile_options(-march=native)
+endif()
 
 find_package(Threads REQUIRED)
 find_package(embree 3 REQUIRED)

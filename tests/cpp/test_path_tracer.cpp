@@ -1,6 +1,7 @@
-// The path tracer's packets: paths traced in lock step, segment by segment, get exactly what each
-// gets traced alone (radiance, AOVs, trace segments, the numbers left in its generator), at any
-// packet size, on scenes with glossy lobes, an area light and a spot.
+// The path tracer's packets: paths traced in lock step, segment by segment, in SIMD lanes, get
+// exactly what each gets traced alone (radiance, AOVs, trace segments, the numbers left in its
+// generator), at any packet size, on scenes with glossy lobes, mirrors, textures, area lights and
+// every kind of punctual light.
 #include <gtest/gtest.h>
 
 #include <bit>
@@ -18,10 +19,7 @@ bool same_bits(vec3 a, vec3 b) {
            std::bit_cast<uint32_t>(a.z) == std::bit_cast<uint32_t>(b.z);
 }
 
-class PathPackets : public ::testing::TestWithParam<std::string> {};
-
-TEST_P(PathPackets, EqualPathsTracedAlone) {
-    Scene scene = load_gltf(std::string(ML_SCENES_DIR) + "/" + GetParam());
+void expect_packets_equal_paths_alone(const Scene& scene, const std::string& name) {
     const Bvh bvh(scene.mesh);
     const LightSampler lights(scene);
     const MaterialTable materials(scene);
@@ -34,7 +32,7 @@ TEST_P(PathPackets, EqualPathsTracedAlone) {
         Rng pick(3);
         uint64_t nonzero = 0, lit_lanes = 0;
         for (int round = 0; round < 300; ++round) {
-            const int n = 1 + round % Bvh::kPacketSize;
+            const int n = 1 + round % Bvh::kPacketSize;  // more than a packet's lanes: radiance splits them
             const float px = pick.uniform() * 64.0f, py = pick.uniform() * 48.0f;
             PathTracer::PathSample paths[Bvh::kPacketSize];
             PathTracer::FirstHit first[Bvh::kPacketSize];
@@ -51,7 +49,7 @@ TEST_P(PathPackets, EqualPathsTracedAlone) {
                 PathTrace alone_trace;
                 const vec3 alone = tracer.radiance(camera.ray(px + 0.01f * k, py), rng, single_rays, &alone_first,
                                                    &alone_trace, k % 2 ? &first_light : nullptr);
-                ASSERT_TRUE(same_bits(alone, paths[k].radiance)) << GetParam() << " round " << round << " lane " << k;
+                ASSERT_TRUE(same_bits(alone, paths[k].radiance)) << name << " round " << round << " lane " << k;
                 EXPECT_EQ(rng.next_u32(), paths[k].rng.next_u32()) << "a lane drew other numbers";
                 EXPECT_EQ(alone_first.hit, first[k].hit);
                 EXPECT_TRUE(same_bits(alone_first.position, first[k].position));
@@ -69,6 +67,38 @@ TEST_P(PathPackets, EqualPathsTracedAlone) {
         }
         EXPECT_GT(nonzero, lit_lanes / 4) << "too few paths carry light for the test to mean much";
     }
+}
+
+class PathPackets : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(PathPackets, EqualPathsTracedAlone) {
+    expect_packets_equal_paths_alone(load_gltf(std::string(ML_SCENES_DIR) + "/" + GetParam()), GetParam());
+}
+
+// The lanes that leave the SIMD path: a textured material, a mirror, point and directional lights
+// beside the area light.
+TEST(PathPackets, EqualPathsTracedAloneWithTexturesMirrorsAndPunctualLights) {
+    Scene scene = load_gltf(std::string(ML_SCENES_DIR) + "/cornell-glossy.gltf");
+    Texture checker;
+    checker.width = checker.height = 2;
+    checker.texels = {vec4(1.0f), vec4(0.2f, 0.5f, 0.9f, 1.0f), vec4(0.9f, 0.4f, 0.1f, 1.0f), vec4(0.5f)};
+    scene.textures.push_back(checker);
+    bool mirror = false;
+    for (Material& m : scene.materials) {
+        if (m.name == "white") m.base_color_texture = 0;
+        if (m.name == "gold") m.metallic = 1.0f, m.roughness = 0.0f, mirror = true;
+    }
+    ASSERT_TRUE(mirror);
+    for (uint32_t v = 0; v < scene.mesh.uvs.size(); ++v) scene.mesh.uvs[v] = vec2(0.37f * v, 0.61f * v);
+    PunctualLight point;
+    point.position = scene.bounds.center();
+    point.intensity = vec3(0.5f);
+    PunctualLight sun;
+    sun.type = PunctualLight::Type::directional;
+    sun.direction = glm::normalize(vec3(0.3f, -1.0f, 0.2f));
+    sun.intensity = vec3(0.2f);
+    scene.lights = {point, sun};
+    expect_packets_equal_paths_alone(scene, "cornell-glossy, textured, with a mirror and punctual lights");
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, PathPackets,

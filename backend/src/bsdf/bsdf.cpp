@@ -19,6 +19,8 @@ vec3 non_negative(vec3 c) {
 
 vec3 mirror_direction(vec3 wo) { return {-wo.x, -wo.y, wo.z}; }
 
+}  // namespace
+
 // cos^n(alpha) between wi and r = mirror(wo). 1 - cos(alpha) is taken as |wi - r|^2 / 2, which
 // keeps its relative precision for the tiny angles of sharp lobes where 1 - dot(wi, r) is all
 // round-off; the formula is symmetric in (wo, wi) bit for bit, so eval stays exactly reciprocal.
@@ -29,8 +31,6 @@ float phong_cos_pow(vec3 wo, vec3 wi, float exponent) {
     if (exponent == 0.0f) return 1.0f;
     return std::exp(exponent * std::log1p(-one_minus_cos));
 }
-
-}  // namespace
 
 BsdfParams BsdfParams::from_gltf(vec3 base_color, float metallic, float roughness, float specular,
                                  vec3 specular_color) {
@@ -76,51 +76,27 @@ Bsdf::Bsdf(const BsdfParams& params) : params_(params) {
 }
 
 namespace {
-
-struct Values {
-    vec3 f;
-    float pdf;
-};
-
-// f and the mixture pdf together: they share the one expensive term, cos^n(alpha).
-Values evaluate(const BsdfParams& p, float diffuse_probability, vec3 wo, vec3 wi) {
-    if (p.mirror || !(wo.z > 0.0f) || !(wi.z > 0.0f)) return {vec3(0.0f), 0.0f};
-    Values v{p.diffuse * kInvPi, diffuse_probability * pdf_cosine_hemisphere(wi.z)};
-    if (p.has_glossy()) {
-        const float lobe = phong_cos_pow(wo, wi, p.exponent) * kInvTwoPi;
-        v.f += p.specular * ((p.exponent + 2.0f) * lobe);
-        v.pdf += (1.0f - diffuse_probability) * (p.exponent + 1.0f) * lobe;
-    }
-    return v;
-}
-
+Vec3Lanes<1> one_lane(vec3 v) { return {Lanes<1>::F{v.x}, Lanes<1>::F{v.y}, Lanes<1>::F{v.z}}; }
 }  // namespace
 
-vec3 Bsdf::eval(vec3 wo, vec3 wi) const { return evaluate(params_, diffuse_probability_, wo, wi).f; }
+vec3 Bsdf::eval(vec3 wo, vec3 wi) const {
+    BsdfLanes<1> lanes;
+    put_lane(lanes, 0);
+    return lanes.evaluate(one_lane(wo), one_lane(wi)).f.lane(0);
+}
 
-float Bsdf::pdf(vec3 wo, vec3 wi) const { return evaluate(params_, diffuse_probability_, wo, wi).pdf; }
+float Bsdf::pdf(vec3 wo, vec3 wi) const {
+    BsdfLanes<1> lanes;
+    put_lane(lanes, 0);
+    return lanes.evaluate(one_lane(wo), one_lane(wi)).pdf[0];
+}
 
 std::optional<BsdfSample> Bsdf::sample(vec3 wo, vec2 u, float u_lobe) const {
-    if (!(wo.z > 0.0f)) return std::nullopt;
-    if (params_.mirror) {
-        if (is_black(params_.specular)) return std::nullopt;
-        return BsdfSample{mirror_direction(wo), params_.specular, 1.0f, true};
-    }
-    if (!params_.has_diffuse() && !params_.has_glossy()) return std::nullopt;
-
-    vec3 wi;
-    if (u_lobe < diffuse_probability_) {
-        wi = sample_cosine_hemisphere(u);
-    } else {
-        const Basis lobe = Basis::from_normal(mirror_direction(wo));
-        wi = lobe.to_world(sample_phong_lobe(u, params_.exponent));
-    }
-    if (!(wi.z > 0.0f)) return std::nullopt;  // the glossy lobe reaches below the horizon
-    const Values v = evaluate(params_, diffuse_probability_, wo, wi);
-    if (!(v.pdf > 0.0f)) return std::nullopt;
-    const vec3 weight = v.f * (wi.z / v.pdf);
-    if (!is_finite(weight)) return std::nullopt;
-    return BsdfSample{wi, weight, v.pdf, false};
+    BsdfLanes<1> lanes;
+    put_lane(lanes, 0);
+    const BsdfLanes<1>::Sample s = lanes.sample(one_lane(wo), Lanes<1>::F{u.x}, Lanes<1>::F{u.y}, Lanes<1>::F{u_lobe});
+    if (!s.valid[0]) return std::nullopt;
+    return BsdfSample{s.wi.lane(0), s.weight.lane(0), s.pdf[0], s.delta[0] != 0};
 }
 
 }  // namespace ml

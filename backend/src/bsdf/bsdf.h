@@ -6,6 +6,9 @@
 // shading frame (normal = +z) and point away from the surface.
 #include <optional>
 
+#include "core/sampling.h"
+
+#include "core/lanes.h"
 #include "core/math.h"
 
 namespace ml {
@@ -37,6 +40,54 @@ struct BsdfSample {
     bool delta;
 };
 
+// cos^n(alpha) between wi and the mirror direction of wo (bsdf.cpp: how it keeps its precision).
+float phong_cos_pow(vec3 wo, vec3 wi, float exponent);
+
+// The BSDFs of W surface points, one per lane: the model's one implementation, which Bsdf below
+// calls with W = 1 and the path tracer with a packet's lanes. The glossy lobe's transcendentals
+// are computed lane by lane, only in the lanes that have one.
+template <int W>
+struct BsdfLanes {
+    using L = Lanes<W>;
+    using F = typename L::F;
+    using I = typename L::I;
+    using V = Vec3Lanes<W>;
+
+    V diffuse, specular;   // sanitised as Bsdf's constructor does
+    F exponent{};
+    F diffuse_probability{};
+    I mirror{};
+
+    I has_glossy() const { return ~mirror & (max_component(specular) > 0.0f); }
+    I has_diffuse() const { return ~mirror & (max_component(diffuse) > 0.0f); }
+
+    struct Values {
+        V f;    // f_r(wo -> wi), without the cosine
+        F pdf;  // the mixture's solid-angle density
+    };
+    // f and the mixture pdf together: they share the one expensive term, cos^n(alpha).
+    Values evaluate(V wo, V wi) const {
+        const I on = ~mirror & (wo.z > 0.0f) & (wi.z > 0.0f);
+        Values v{diffuse * L::splat(kInvPi), diffuse_probability * (wi.z > 0.0f ? wi.z * kInvPi : F{})};
+        if (const I glossy = on & has_glossy(); L::any(glossy))
+            L::for_each(glossy, [&](int k) {
+                const float lobe = phong_cos_pow(wo.lane(k), wi.lane(k), exponent[k]) * kInvTwoPi;
+                v.f.set_lane(k, v.f.lane(k) + specular.lane(k) * ((exponent[k] + 2.0f) * lobe));
+                v.pdf[k] += (1.0f - diffuse_probability[k]) * (exponent[k] + 1.0f) * lobe;
+            });
+        return {select(on, v.f, V{}), on ? v.pdf : F{}};
+    }
+
+    struct Sample {
+        V wi, weight;  // as in BsdfSample
+        F pdf;
+        I delta;
+        I valid;  // a sample exists (Bsdf::sample's empty optional where not)
+    };
+    // Bsdf::sample, lane by lane.
+    Sample sample(V wo, F u0, F u1, F u_lobe) const;
+};
+
 class Bsdf {
 public:
     explicit Bsdf(const BsdfParams& params);
@@ -52,10 +103,44 @@ public:
 
     bool is_delta() const { return params_.mirror; }
     const BsdfParams& params() const { return params_; }
+    // Lane k of `lanes` becomes this BSDF.
+    template <int W>
+    void put_lane(BsdfLanes<W>& lanes, int k) const {
+        lanes.diffuse.set_lane(k, params_.diffuse);
+        lanes.specular.set_lane(k, params_.specular);
+        lanes.exponent[k] = params_.exponent;
+        lanes.diffuse_probability[k] = diffuse_probability_;
+        lanes.mirror[k] = params_.mirror ? -1 : 0;
+    }
 
 private:
     BsdfParams params_;
     float diffuse_probability_;
 };
+
+template <int W>
+typename BsdfLanes<W>::Sample BsdfLanes<W>::sample(V wo, F u0, F u1, F u_lobe) const {
+    const V reflected{-wo.x, -wo.y, wo.z};  // the mirror direction
+    const I above = wo.z > 0.0f;
+    Sample s{reflected, specular, L::splat(1.0f), mirror, above & mirror & ~is_black(specular)};
+    const I lobed = above & ~mirror & (has_diffuse() | has_glossy());
+    if (!L::any(lobed)) return s;
+    const I diffuse_lobe = lobed & (u_lobe < diffuse_probability);
+    V wi{};
+    if (L::any(diffuse_lobe)) wi = sample_cosine_hemisphere<W>(u0, u1);
+    if (const I glossy_lobe = lobed & ~diffuse_lobe; L::any(glossy_lobe))
+        L::for_each(glossy_lobe, [&](int k) {
+            wi.set_lane(k, Basis::from_normal(reflected.lane(k)).to_world(sample_phong_lobe({u0[k], u1[k]}, exponent[k])));
+        });
+    const Values v = evaluate(wo, wi);
+    const V weight = v.f * (wi.z / v.pdf);
+    // Empty where the glossy lobe reaches below the horizon, or where nothing can be sampled.
+    const I valid = lobed & (wi.z > 0.0f) & (v.pdf > 0.0f) & is_finite(weight);
+    s.wi = select(lobed, wi, s.wi);
+    s.weight = select(lobed, weight, s.weight);
+    s.pdf = lobed ? v.pdf : s.pdf;
+    s.valid = lobed ? valid : s.valid;
+    return s;
+}
 
 }  // namespace ml

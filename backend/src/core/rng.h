@@ -3,6 +3,7 @@
 // stream depends only on its own indices: images are bit-identical at any thread count.
 #include <cstdint>
 
+#include "core/lanes.h"
 #include "core/math.h"
 
 namespace ml {
@@ -43,8 +44,36 @@ public:
     }
 
 private:
+    template <int W>
+    friend struct RngLanes;
     uint64_t state_;
     uint64_t inc_;
+};
+
+// W generators, one per lane, advanced together: lane k draws exactly the numbers its Rng would.
+template <int W>
+struct RngLanes {
+    using L = Lanes<W>;
+    using U64 = typename VectorOf<uint64_t, W>::type;
+    using U32 = typename VectorOf<uint32_t, W>::type;
+    U64 state{}, inc{};
+
+    void load(int k, const Rng& rng) {
+        state[k] = rng.state_;
+        inc[k] = rng.inc_;
+    }
+    void store(int k, Rng& rng) const { rng.state_ = state[k]; }
+
+    // Rng::uniform in the lanes of `m`; the others neither draw nor move.
+    typename L::F uniform(typename L::I m) {
+        const U64 old = state;
+        const U64 moved = old * 6364136223846793005ull + inc;
+        state = __builtin_convertvector(m, typename VectorOf<int64_t, W>::type) ? moved : old;
+        const U32 xorshifted = __builtin_convertvector(((old >> 18u) ^ old) >> 27u, U32);
+        const U32 rot = __builtin_convertvector(old >> 59u, U32);
+        const U32 bits = (xorshifted >> rot) | (xorshifted << ((~rot + 1u) & 31u));
+        return __builtin_convertvector(bits >> 8u, typename L::F) * 0x1p-24f;
+    }
 };
 
 }  // namespace ml

@@ -7,31 +7,13 @@
 
 namespace ml {
 
-// Shirley & Chiu 1997, in Cline's single-branch form (as in pbrt): each concentric square ring
-// maps to a ring of the disc, so strata stay compact and the map is area-preserving.
 vec2 sample_disk_concentric(vec2 u) {
-    const float ox = 2.0f * u.x - 1.0f;
-    const float oy = 2.0f * u.y - 1.0f;
-    if (ox == 0.0f && oy == 0.0f) return {0.0f, 0.0f};
-    float r, theta;
-    if (std::abs(ox) > std::abs(oy)) {
-        r = ox;
-        theta = (kPi / 4.0f) * (oy / ox);
-    } else {
-        r = oy;
-        theta = kPi / 2.0f - (kPi / 4.0f) * (ox / oy);
-    }
-    return {r * std::cos(theta), r * std::sin(theta)};
+    Lanes<1>::F x, y;
+    sample_disk_concentric<1>(Lanes<1>::F{u.x}, Lanes<1>::F{u.y}, x, y);
+    return {x[0], y[0]};
 }
 
-// Malley's method: a uniform point on the disc lifted to the hemisphere has density cos/pi.
-// The concentric map's radius is max(|2u - 1|), so z = sqrt((1 - r)(1 + r)) is exact to rounding
-// at grazing angles, where 1 - |d|^2 would round to 0 and give a useless direction in the plane.
-vec3 sample_cosine_hemisphere(vec2 u) {
-    const vec2 d = sample_disk_concentric(u);
-    const float r = std::max(std::abs(2.0f * u.x - 1.0f), std::abs(2.0f * u.y - 1.0f));
-    return {d.x, d.y, safe_sqrt((1.0f - r) * (1.0f + r))};
-}
+vec3 sample_cosine_hemisphere(vec2 u) { return sample_cosine_hemisphere<1>(Lanes<1>::F{u.x}, Lanes<1>::F{u.y}).lane(0); }
 
 vec3 sample_uniform_sphere(vec2 u) {
     // Archimedes: z is uniform on [-1, 1]; 1 - z^2 is formed as (1 - z)(1 + z) to keep the poles exact.
@@ -58,18 +40,10 @@ vec3 sample_uniform_cone(vec2 u, float cos_max) {
     return {r * std::cos(phi), r * std::sin(phi), z};
 }
 
-// Heitz 2019, "A Low-Distortion Map Between Triangle and Square": unlike the sqrt(u) map it keeps
-// neighbouring strata neighbours, and it needs no square root.
 vec2 sample_triangle_barycentric(vec2 u) {
-    float b0, b1;
-    if (u.x < u.y) {
-        b0 = 0.5f * u.x;
-        b1 = u.y - b0;
-    } else {
-        b1 = 0.5f * u.y;
-        b0 = u.x - b1;
-    }
-    return {b0, b1};
+    Lanes<1>::F b1, b2;
+    sample_triangle_barycentric<1>(Lanes<1>::F{u.x}, Lanes<1>::F{u.y}, b1, b2);
+    return {b1[0], b2[0]};
 }
 
 // cos(alpha) = u^(1 / (n + 1)) inverts the lobe's CDF in cos(alpha) (Lafortune & Willems 1994).
@@ -144,15 +118,10 @@ AliasTable::AliasTable(const std::vector<float>& weights) {
 
 AliasTable::Sample AliasTable::sample(float u) const {
     if (pmf_.empty()) throw std::logic_error("AliasTable::sample on an empty table");
-    // Double precision so that u * n never rounds up to n; u >= 1 (out of contract) is clamped.
-    // One float carries 24 bits: the remainder that picks between a cell and its alias keeps
-    // 24 - log2(n) of them, ample for the tables a scene has (a 2^14-entry table keeps 10 bits).
-    const size_t n = pmf_.size();
-    const double x = std::clamp(static_cast<double>(u), 0.0, 1.0) * static_cast<double>(n);
-    const auto cell = static_cast<uint32_t>(std::min(x, static_cast<double>(n - 1)));
-    const double rest = x - cell;
-    const uint32_t index = rest < threshold_[cell] ? cell : alias_[cell];
-    return {index, pmf_[index]};
+    Lanes<1>::I index;
+    Lanes<1>::F pmf;
+    sample<1>(Lanes<1>::F{u}, index, pmf);
+    return {uint32_t(index[0]), pmf[0]};
 }
 
 }  // namespace ml

@@ -1,6 +1,7 @@
 #include "cpu/path_tracer.h"
 
 #include <bit>
+#include <span>
 #include <stdexcept>
 
 #include "core/low_discrepancy.h"
@@ -14,7 +15,8 @@ constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": th
 constexpr uint64_t kJitterShiftStream = 0x536f626f6c787221ull;  // "Sobolxr!": its (0,2)-sequence's scramble
 // A pixel's samples go in lock step from this many on; fewer are traced one by one, which the
 // bookkeeping of the lock step would slow down (measured at 4 spp: 5-10%).
-constexpr int kMinPacketPaths = 8;
+constexpr int kMinPacketPaths = std::min(8, kPacketLanes);
+static_assert(kPacketLanes <= Bvh::kPacketSize, "a packet of paths traces its rays as one Embree packet");
 
 }  // namespace
 
@@ -30,186 +32,275 @@ std::vector<float> Accumulation::mean(const std::vector<double>& sum) const {
 }
 
 Ray light_shadow_ray(const RayOffset& offset, vec3 x, vec3 origin, const LightSampler::DirectSample& ls) {
-    if (!std::isfinite(ls.distance)) return {origin, ls.wi, kInfinity};  // a directional light
-    // A light point on a surface is offset off it too, towards the shading point.
-    const vec3 light_point = x + ls.wi * ls.distance;
-    const vec3 target = ls.delta ? light_point
-                                 : offset(light_point, glm::dot(ls.light_normal, ls.wi) < 0.0f ? ls.light_normal
-                                                                                               : -ls.light_normal);
-    return {origin, target - origin, 1.0f - 1e-4f};
+    using L = Lanes<1>;
+    const ShadowRayLanes<1> r = light_shadow_rays<1>(
+        offset, Vec3Lanes<1>::splat(x), Vec3Lanes<1>::splat(origin), Vec3Lanes<1>::splat(ls.wi), L::F{ls.distance},
+        Vec3Lanes<1>::splat(ls.light_normal), L::splat(ls.delta ? -1 : 0));
+    return {origin, r.direction.lane(0), r.tmax[0]};
 }
 
 PathTracer::PathTracer(const Scene& scene, const Bvh& bvh, const LightSampler& lights, const MaterialTable& materials,
                        PathTracerSettings settings)
-    : scene_(scene), bvh_(bvh), lights_(lights), materials_(materials), settings_(settings) {}
+    : scene_(scene), bvh_(bvh), lights_(lights), materials_(materials), settings_(settings) {
+    for (uint32_t m = 0; m < scene.materials.size(); ++m) {
+        bsdfs_.emplace_back(materials.untextured_params(m));
+        textured_.push_back(materials.material(m).base_color_texture >= 0);
+        emissive_.push_back(materials.material(m).is_emissive());
+    }
+}
 
-// A path's state between two of its segments.
-struct PathTracer::PathState {
-    vec3 beta{1.0f};
-    float prev_pdf = 0.0f;     // solid-angle pdf of the BSDF sample that made the current ray
-    bool prev_delta = true;    // the camera ray, or a mirror bounce: no light sample competes
-    bool direct_done = false;  // direct_only: the non-specular vertex has been lit
-    vec3 prev_position{0.0f};
-    // The light connection of the vertex just shaded, traced with the packet's others.
-    Ray shadow;
-    vec3 shadow_contribution{0.0f};  // added when the shadow ray is free
-    vec3 shadow_end{0.0f};           // the light point, for the path's trace
+// W paths between two of their segments, one per lane.
+template <int W>
+struct PathTracer::Packet {
+    using L = Lanes<W>;
+    using V = Vec3Lanes<W>;
+    PathSample* path;  // W of them; lanes past the packet's paths are never live
+    RngLanes<W> rng;   // the paths' generators, written back to them at the end
+    uint32_t first_light = 0;  // the paths whose first light sample is still to come
+    uint32_t tracing = 0;      // the paths that record their segments
+    V origin, direction;  // the segment to trace next
+    V beta = V::splat(vec3(1.0f));
+    typename L::F prev_pdf{};                 // solid-angle pdf of the BSDF sample that made the segment
+    typename L::I prev_delta = L::splat(-1);  // the camera ray, or a mirror bounce: no light sample competes
+    typename L::I direct_done{};              // direct_only: the non-specular vertex has been lit
+    V prev_position;
+    // The light connections of the vertices just shaded, traced together.
+    Ray shadow[W];
+    V shadow_contribution;  // added where the shadow ray is free
+    V shadow_end;           // the light point, for the path's trace
 };
 
 vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
                           const vec2* first_light) const {
     PathSample path{ray, rng, first_light, first_hit, trace};
-    PathState state;
-    state.prev_position = ray.origin;
-    for (int depth = 1;; ++depth) {
-        const Hit hit = bvh_.intersect(ray);
-        ++rays;
-        const Vertex v = shade(path, state, ray, hit, depth);
-        if (v.connects) {
-            ++rays;
-            connect(path, state, !bvh_.occluded(state.shadow));
-        }
-        if (!v.continues) break;
-    }
+    trace_paths<1>(&path, 1, rays);
     rng = path.rng;
     return path.radiance;
 }
 
-void PathTracer::connect(PathSample& path, const PathState& state, bool free) const {
-    if (free) path.radiance += state.shadow_contribution;
-    if (path.trace)
-        path.trace->segments.push_back({state.prev_position, state.shadow_end,
-                                        free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
-                                        free ? state.shadow_contribution : vec3(0.0f)});
+void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
+    if (paths.size() > size_t(Bvh::kPacketSize)) throw std::invalid_argument("PathTracer::radiance: more than 16 paths");
+    for (size_t first = 0; first < paths.size(); first += kPacketLanes)
+        trace_paths<kPacketLanes>(paths.data() + first, int(std::min<size_t>(kPacketLanes, paths.size() - first)), rays);
 }
 
-void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
-    constexpr int kLanes = Bvh::kPacketSize;
-    if (paths.size() > size_t(kLanes)) throw std::invalid_argument("PathTracer::radiance: more than 16 paths");
-    const int n = int(paths.size());
-    PathState state[kLanes];
-    Ray segment[kLanes], shadow[kLanes];
-    Hit hit[kLanes];
+template <int W>
+void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
+    using L = Lanes<W>;
+    Packet<W> p;
+    p.path = paths;
     for (int k = 0; k < n; ++k) {
         paths[k].radiance = vec3(0.0f);
-        state[k].prev_position = paths[k].ray.origin;
-        segment[k] = paths[k].ray;
+        p.origin.set_lane(k, paths[k].ray.origin);
+        p.direction.set_lane(k, paths[k].ray.direction);
+        p.rng.load(k, paths[k].rng);
+        p.first_light |= paths[k].first_light ? 1u << k : 0u;
+        p.tracing |= paths[k].trace ? 1u << k : 0u;
     }
+    p.prev_position = p.origin;
     uint32_t live = (1u << n) - 1u;
-    for (int depth = 1; live; ++depth) {  // segment[k] is path k's segment number `depth`
+    Ray segment[W];
+    Hit hit[W];
+    for (int depth = 1; live; ++depth) {  // segment k is path k's segment number `depth`
+        for (uint32_t m = live; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            segment[k] = {p.origin.lane(k), p.direction.lane(k), kInfinity};
+        }
         // Camera rays go as a packet (a pixel's samples: coherent). Bounces scatter, and single rays
         // trace them as fast as a packet's traversal does (cornell-box, measured).
-        if (depth == 1)
+        if (W > 1 && depth == 1)
             bvh_.intersect_packet(std::span<const Ray>(segment, n), live, std::span<Hit>(hit, n), true);
         else
             for (uint32_t m = live; m; m &= m - 1) hit[std::countr_zero(m)] = bvh_.intersect(segment[std::countr_zero(m)]);
         rays += std::popcount(live);
-        uint32_t connecting = 0;  // the paths with a light connection to test
-        for (uint32_t m = live; m; m &= m - 1) {
-            const int k = std::countr_zero(m);
-            const Vertex v = shade(paths[k], state[k], segment[k], hit[k], depth);
-            if (v.connects) {
-                connecting |= m & -m;
-                shadow[k] = state[k].shadow;
-            }
-            if (!v.continues) live &= ~(m & -m);
-        }
+        uint32_t connecting = 0;
+        live = L::bits(shade<W>(p, hit, depth, L::from_bits(live), connecting));
         if (!connecting) continue;
         // Light connections share their end (a small light) and go as packets at every depth.
-        const uint32_t blocked = bvh_.occluded_packet(std::span<const Ray>(shadow, n), connecting);
+        uint32_t blocked = 0;
+        if (W > 1)
+            blocked = bvh_.occluded_packet(std::span<const Ray>(p.shadow, n), connecting);
+        else
+            blocked = bvh_.occluded(p.shadow[0]) ? 1u : 0u;
         rays += std::popcount(connecting);
-        for (uint32_t m = connecting; m; m &= m - 1)
-            connect(paths[std::countr_zero(m)], state[std::countr_zero(m)], !(blocked & (m & -m)));
+        for (uint32_t m = connecting; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            const bool free = !(blocked & (m & -m));
+            const vec3 contribution = p.shadow_contribution.lane(k);
+            if (free) paths[k].radiance += contribution;
+            if (paths[k].trace)
+                paths[k].trace->segments.push_back({p.prev_position.lane(k), p.shadow_end.lane(k),
+                                                    free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
+                                                    free ? contribution : vec3(0.0f)});
+        }
     }
+    for (int k = 0; k < n; ++k) p.rng.store(k, paths[k].rng);
 }
 
-PathTracer::Vertex PathTracer::shade(PathSample& path, PathState& st, Ray& ray, const Hit& hit, int depth) const {
-    const RayOffset& offset = bvh_.offset();
-    if (!hit) {
-        if (path.trace)
-            path.trace->segments.push_back({ray.origin, ray.origin + ray.direction * 1e3f, PathTrace::kCameraOrBsdf, vec3(0.0f)});
-        return {false, false};
+// The vertices that segment `depth` of the paths in `on` reaches: each one's emission with its MIS
+// weight, its light connection (left in p.shadow for the caller to trace; `connecting` gets its
+// lanes) and its next segment by BSDF sampling with Russian roulette, which replaces the segment in
+// p. Returns the lanes whose paths go on. The arithmetic runs on all lanes at once; what draws
+// random numbers, samples a light or looks up a texture runs lane by lane, in each path's own order.
+template <int W>
+typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const Hit* hit, int depth, typename Lanes<W>::I on,
+                                       uint32_t& connecting) const {
+    using L = Lanes<W>;
+    using F = typename L::F;
+    using I = typename L::I;
+    using V = Vec3Lanes<W>;
+    const TriangleMesh& mesh = scene_.mesh;
+    I triangle{};
+    F u{}, v{};
+    L::for_each(on, [&](int k) {
+        if (hit[k]) {
+            triangle[k] = int32_t(hit[k].triangle);
+            u[k] = hit[k].u;
+            v[k] = hit[k].v;
+        } else {
+            on[k] = 0;
+            if (p.path[k].trace)
+                p.path[k].trace->segments.push_back({p.origin.lane(k), p.origin.lane(k) + p.direction.lane(k) * 1e3f,
+                                                     PathTrace::kCameraOrBsdf, vec3(0.0f)});
+        }
+    });
+    if (!L::any(on)) return on;
+
+    // The surface point: its exact position from the barycentrics, its normals.
+    I corner[3];
+    for (int k = 0; k < W; ++k) {
+        const uvec3 t = mesh.triangles[uint32_t(triangle[k])];
+        corner[0][k] = int32_t(t.x), corner[1][k] = int32_t(t.y), corner[2][k] = int32_t(t.z);
     }
-    const SurfacePoint sp = surface_point(scene_.mesh, hit);
-    const vec3 wo = -ray.direction;
-    const vec3 emitted = materials_.emitted(sp, wo);
-    vec3 hit_contribution(0.0f);
-    if (!is_black(emitted)) {
-        const float weight = st.prev_delta ? 1.0f
-                                           : power_heuristic(st.prev_pdf, lights_.pdf_direct(st.prev_position, sp.triangle,
-                                                                                             sp.position, sp.geometric_normal));
-        hit_contribution = st.beta * emitted * weight;
-        path.radiance += hit_contribution;
-    }
-    if (path.trace) path.trace->segments.push_back({ray.origin, sp.position, PathTrace::kCameraOrBsdf, hit_contribution});
-    if (depth >= settings_.max_depth || st.direct_done) return {false, false};
+    const V p0 = V::gather(mesh.positions.data(), corner[0]);
+    const V p1 = V::gather(mesh.positions.data(), corner[1]);
+    const V p2 = V::gather(mesh.positions.data(), corner[2]);
+    const F w = 1.0f - u - v;
+    const V position = w * p0 + u * p1 + v * p2;
+    V gn = cross(p1 - p0, p2 - p0);
+    gn = gn / L::sqrt(dot(gn, gn));
+    const V n = w * V::gather(mesh.normals.data(), corner[0]) + u * V::gather(mesh.normals.data(), corner[1]) +
+                v * V::gather(mesh.normals.data(), corner[2]);
+    const F length = L::sqrt(dot(n, n));
+    const V shading_normal = select((length > 0.0f) & L::is_finite(length), n / length, gn);
+    const I material = L::gather_int(mesh.material_ids.data(), triangle);
+    const V wo = -p.direction;
+    // A scalar SurfacePoint of lane k, for the lookups that go lane by lane.
+    auto point = [&](int k) {
+        SurfacePoint sp;
+        sp.position = position.lane(k);
+        sp.geometric_normal = gn.lane(k);
+        sp.shading_normal = shading_normal.lane(k);
+        const uvec3 t = mesh.triangles[uint32_t(triangle[k])];
+        sp.uv = w[k] * mesh.uvs[t.x] + u[k] * mesh.uvs[t.y] + v[k] * mesh.uvs[t.z];
+        sp.triangle = uint32_t(triangle[k]);
+        sp.material = uint32_t(material[k]);
+        return sp;
+    };
+
+    // Emission, weighted against the light sample that could have found it.
+    const I emitting = on & (L::gather_int(emissive_.data(), material) != 0);
+    V hit_contribution{};
+    L::for_each(emitting, [&](int k) {
+        const SurfacePoint sp = point(k);
+        const vec3 emitted = materials_.emitted(sp, wo.lane(k));
+        if (is_black(emitted)) return;
+        const float weight =
+            p.prev_delta[k] ? 1.0f
+                            : power_heuristic(p.prev_pdf[k], lights_.pdf_direct(p.prev_position.lane(k), sp.triangle,
+                                                                                sp.position, sp.geometric_normal));
+        const vec3 contribution = p.beta.lane(k) * emitted * weight;
+        p.path[k].radiance += contribution;
+        hit_contribution.set_lane(k, contribution);
+    });
+    L::for_each(on & L::from_bits(p.tracing), [&](int k) {
+        p.path[k].trace->segments.push_back({p.origin.lane(k), position.lane(k), PathTrace::kCameraOrBsdf,
+                                             hit_contribution.lane(k)});
+    });
+    if (depth >= settings_.max_depth) return I{};
+    on &= ~p.direct_done;
+    if (!L::any(on)) return on;
 
     // Shade on the side the path arrives from; a shading normal that disagrees with the
     // geometric one is replaced rather than allowed to leak light through the surface.
-    const vec3 ng = glm::dot(sp.geometric_normal, wo) >= 0.0f ? sp.geometric_normal : -sp.geometric_normal;
-    vec3 ns = glm::dot(sp.shading_normal, ng) >= 0.0f ? sp.shading_normal : -sp.shading_normal;
-    if (glm::dot(ns, wo) <= 0.0f) ns = ng;
-    const Basis frame = Basis::from_normal(ns);
-    const vec3 wo_local = frame.to_local(wo);
-    const Bsdf bsdf(materials_.bsdf_params(sp));
-    if (path.first_hit && depth == 1) {
-        path.first_hit->hit = true;
-        path.first_hit->position = sp.position;
-        path.first_hit->normal = ns;
-        path.first_hit->albedo = bsdf.params().diffuse + bsdf.params().specular;
-    }
-    const vec3 origin = offset(sp.position, ng);
-    st.prev_position = sp.position;  // the shadow ray's start for the trace; the next segment's MIS point
-    Vertex vertex{false, true};
+    const V ng = select(dot(gn, wo) >= 0.0f, gn, -gn);
+    V ns = select(dot(shading_normal, ng) >= 0.0f, shading_normal, -shading_normal);
+    ns = select(dot(ns, wo) <= 0.0f, ng, ns);
+    const BasisLanes<W> frame = BasisLanes<W>::from_normal(ns);
+    const V wo_local = frame.to_local(wo);
+    BsdfLanes<W> bsdf;
+    L::for_each(on, [&](int k) {
+        if (textured_[material[k]])
+            Bsdf(materials_.bsdf_params(point(k))).put_lane(bsdf, k);
+        else
+            bsdfs_[material[k]].put_lane(bsdf, k);
+        if (depth == 1 && p.path[k].first_hit) {
+            PathTracer::FirstHit& first = *p.path[k].first_hit;
+            first.hit = true;
+            first.position = position.lane(k);
+            first.normal = ns.lane(k);
+            first.albedo = bsdf.diffuse.lane(k) + bsdf.specular.lane(k);
+        }
+    });
+    const V origin = bvh_.offset()(position, ng);
+    p.prev_position = select(on, position, p.prev_position);  // the shadow ray's start; the next MIS point
 
     // Next-event estimation: a light point, its MIS weight against BSDF sampling. A direct_only
     // path at a Lambertian vertex takes the light sample alone: BSDF sampling would trace one more
     // ray only to find the light again, a technique that wins only for glossy lobes. The shadow ray
-    // is traced after this, with the other paths' (radiance above): it decides only whether the
+    // is traced after this, with the other paths' (trace_paths): it decides only whether the
     // contribution counts, and draws no random numbers.
-    const bool light_only = settings_.direct_only && !bsdf.params().has_glossy() && !bsdf.is_delta();
-    if (!bsdf.is_delta()) {
-        const float u_select = path.rng.uniform();
-        vec2 u_light = path.rng.uniform2();  // drawn either way: later dimensions stay where they were
-        if (path.first_light) u_light = *path.first_light;
-        path.first_light = nullptr;
-        if (auto ls = lights_.sample_direct(sp.position, u_select, u_light); ls && glm::dot(ls->wi, ng) > 0.0f) {
-            const vec3 wi_local = frame.to_local(ls->wi);
-            const vec3 f = bsdf.eval(wo_local, wi_local);
-            if (!is_black(f)) {
-                const float weight =
-                    ls->delta || light_only ? 1.0f : power_heuristic(ls->pdf, bsdf.pdf(wo_local, wi_local));
-                st.shadow = light_shadow_ray(offset, sp.position, origin, *ls);
-                st.shadow_contribution = st.beta * f * (std::abs(wi_local.z) * weight / ls->pdf) * ls->radiance;
-                st.shadow_end = std::isfinite(ls->distance) ? sp.position + ls->wi * ls->distance : sp.position + ls->wi * 1e3f;
-                vertex.connects = true;
-            }
+    const I light_only = settings_.direct_only ? on & ~bsdf.has_glossy() & ~bsdf.mirror : I{};
+    const I lit = on & ~bsdf.mirror;
+    const F u_select = p.rng.uniform(lit);
+    F u_light0 = p.rng.uniform(lit), u_light1 = p.rng.uniform(lit);  // drawn either way: later dimensions stay
+    L::for_each(lit & L::from_bits(p.first_light), [&](int k) {
+        const vec2 u = *p.path[k].first_light;
+        u_light0[k] = u.x, u_light1[k] = u.y;
+        p.first_light &= ~(1u << k);
+    });
+    const LightSampler::DirectLanes<W> light = lights_.sample_direct<W>(position, u_select, u_light0, u_light1, lit);
+    if (L::any(light.valid)) {
+        I connects = light.valid & (dot(light.wi, ng) > 0.0f);
+        const V wi_local = frame.to_local(light.wi);
+        const typename BsdfLanes<W>::Values f = bsdf.evaluate(wo_local, wi_local);
+        connects &= ~is_black(f.f);
+        const F weight = (light.delta | light_only) ? L::splat(1.0f) : power_heuristic(light.pdf, f.pdf);
+        p.shadow_contribution = p.beta * f.f * (L::abs(wi_local.z) * weight / light.pdf) * light.radiance;
+        connecting = L::bits(connects);
+        const ShadowRayLanes<W> shadow = light_shadow_rays<W>(bvh_.offset(), position, origin, light.wi, light.distance,
+                                                              light.light_normal, light.delta);
+        const I bounded = L::is_finite(light.distance);
+        p.shadow_end = position + light.wi * (bounded ? light.distance : L::splat(1e3f));
+        for (uint32_t m = connecting; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            p.shadow[k] = {origin.lane(k), shadow.direction.lane(k), shadow.tmax[k]};
         }
     }
-    if (light_only) return {vertex.connects, false};
+    on &= ~light_only;
+    if (!L::any(on)) return on;
 
     // Continue by BSDF sampling.
-    const float u_lobe = path.rng.uniform();
-    const vec2 u_bsdf = path.rng.uniform2();
-    const auto bs = bsdf.sample(wo_local, u_bsdf, u_lobe);
-    if (!bs) return {vertex.connects, false};
-    const vec3 wi = frame.to_world(bs->wi);
-    if (glm::dot(wi, ng) <= 0.0f) return {vertex.connects, false};  // reflection only: below the geometric surface
-    st.beta *= bs->weight;
-    st.prev_pdf = bs->pdf;
-    st.prev_delta = bs->delta;
-    if (settings_.direct_only && !bs->delta) st.direct_done = true;
+    const F u_lobe = p.rng.uniform(on);
+    const F u0 = p.rng.uniform(on), u1 = p.rng.uniform(on);
+    const typename BsdfLanes<W>::Sample bs = bsdf.sample(wo_local, u0, u1, u_lobe);
+    const V wi = frame.to_world(bs.wi);
+    on &= bs.valid & (dot(wi, ng) > 0.0f);  // reflection only: not below the geometric surface
+    p.beta = select(on, p.beta * bs.weight, p.beta);
+    p.prev_pdf = on ? bs.pdf : p.prev_pdf;
+    p.prev_delta = on ? bs.delta : p.prev_delta;
+    if (settings_.direct_only) p.direct_done |= on & ~bs.delta;
     // Russian roulette on the throughput (pbrt-v4): a path that keeps its energy is never cut,
     // so a furnace of albedo 0.99 keeps low variance; a dark path ends early.
-    if (depth + 1 >= settings_.rr_depth && !st.direct_done) {
-        const float survive = max_component(st.beta);
-        if (survive < 1.0f) {
-            if (!(path.rng.uniform() < survive)) return {vertex.connects, false};
-            st.beta /= survive;
-        }
+    if (depth + 1 >= settings_.rr_depth) {
+        const F survive = max_component(p.beta);
+        const I roulette = on & ~p.direct_done & (survive < 1.0f);
+        on &= ~(roulette & ~(p.rng.uniform(roulette) < survive));
+        p.beta = select(roulette & on, p.beta / survive, p.beta);
     }
-    ray = {origin, wi, kInfinity};
-    return vertex;
+    p.origin = select(on, origin, p.origin);
+    p.direction = select(on, wi, p.direction);
+    return on;
 }
 
 void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_t first_sample, uint32_t count,
@@ -232,11 +323,11 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                 const bool traced = trace_pixel && trace_pixel->x == x && trace_pixel->y == y;
                 // The pixel's samples in packets, their sums in sample order: the same at any split.
                 const uint32_t end = first_sample + count;
-                for (uint32_t s0 = first_sample; s0 < end; s0 += Bvh::kPacketSize) {
-                    const int n = int(std::min<uint32_t>(Bvh::kPacketSize, end - s0));
-                    PathSample paths[Bvh::kPacketSize];
-                    FirstHit first[Bvh::kPacketSize];
-                    vec2 first_light[Bvh::kPacketSize];
+                for (uint32_t s0 = first_sample; s0 < end; s0 += kPacketLanes) {
+                    const int n = int(std::min<uint32_t>(kPacketLanes, end - s0));
+                    PathSample paths[kPacketLanes];
+                    FirstHit first[kPacketLanes];
+                    vec2 first_light[kPacketLanes];
                     if (traced && traces) traces->reserve(traces->size() + n);  // the paths keep pointers
                     for (int k = 0; k < n; ++k) {
                         const uint32_t s = s0 + k;
@@ -249,11 +340,10 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                         paths[k] = {camera.ray(x + jitter.x, y + jitter.y), rng, &first_light[k], &first[k], trace};
                     }
                     if (n >= kMinPacketPaths)
-                        radiance(std::span<PathSample>(paths, n), rays);
+                        this->template trace_paths<kPacketLanes>(paths, n, rays);
                     else  // too few to pay for the lock step
                         for (int k = 0; k < n; ++k)
-                            paths[k].radiance = radiance(paths[k].ray, paths[k].rng, rays, paths[k].first_hit,
-                                                         paths[k].trace, paths[k].first_light);
+                            this->template trace_paths<1>(&paths[k], 1, rays);
                     for (int k = 0; k < n; ++k) {
                         for (int c = 0; c < 3; ++c) {
                             acc.color[3 * pixel + c] += paths[k].radiance[c];

@@ -71,10 +71,11 @@ public:
         PathTrace* trace = nullptr;
         vec3 radiance{0.0f};
     };
-    // Up to Bvh::kPacketSize paths in lock step, segment by segment, so that their rays reach
-    // Embree as packets: a pixel's samples start together, and their camera rays and light
-    // connections stay coherent. Each path draws from its own rng as it would alone, and gets the
-    // radiance that the single-path call above returns.
+    // Up to Bvh::kPacketSize paths, kPacketLanes at a time in lock step, segment by segment: each
+    // path in a SIMD lane of the shading (core/lanes.h), and their rays reach Embree as packets: a
+    // pixel's samples start together, and their camera rays and light connections stay coherent.
+    // Each path draws from its own rng as it would alone, and gets the radiance, to the bit, that
+    // the single-path call above returns (the same code, one lane wide).
     void radiance(std::span<PathSample> paths, uint64_t& rays) const;
 
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
@@ -86,22 +87,23 @@ public:
                      std::vector<PathTrace>* traces, const std::atomic<bool>* cancel) const;
 
 private:
-    struct PathState;
-    struct Vertex {
-        bool connects;   // a light connection waits in the state's shadow ray
-        bool continues;  // the ray now holds the path's next segment
-    };
-    // The vertex that `hit` of segment `depth` makes: its emission, its light connection (not yet
-    // traced) and the next segment by BSDF sampling, which replaces `ray`.
-    Vertex shade(PathSample& path, PathState& state, Ray& ray, const Hit& hit, int depth) const;
-    // The waiting light connection counted, once its shadow ray is known to be `free` or blocked.
-    void connect(PathSample& path, const PathState& state, bool free) const;
+    template <int W>
+    struct Packet;
+    // paths[0, n) (n <= W) in W lanes, segment by segment: one path alone with W = 1.
+    template <int W>
+    void trace_paths(PathSample* paths, int n, uint64_t& rays) const;
+    template <int W>
+    typename Lanes<W>::I shade(Packet<W>& packet, const Hit* hit, int depth, typename Lanes<W>::I on,
+                               uint32_t& connecting) const;
 
     const Scene& scene_;
     const Bvh& bvh_;
     const LightSampler& lights_;
     const MaterialTable& materials_;
     PathTracerSettings settings_;
+    // By material: the BSDF of an untextured one, and what sends a hit down the lane-by-lane path.
+    std::vector<Bsdf> bsdfs_;
+    std::vector<uint8_t> textured_, emissive_;
 };
 
 // The shadow ray of next-event estimation from `origin` (x offset off its surface) towards light
@@ -109,9 +111,30 @@ private:
 // it; unbounded towards a directional light.
 Ray light_shadow_ray(const RayOffset& offset, vec3 x, vec3 origin, const LightSampler::DirectSample& ls);
 
-inline float power_heuristic(float a, float b) {
-    const float a2 = a * a, b2 = b * b;
-    return a2 + b2 > 0.0f ? a2 / (a2 + b2) : 0.0f;
+// The same, lane by lane: the rays' directions and ends (their origins are `origin`).
+template <int W>
+struct ShadowRayLanes {
+    Vec3Lanes<W> direction;
+    typename Lanes<W>::F tmax;
+};
+template <int W>
+ShadowRayLanes<W> light_shadow_rays(const RayOffset& offset, const Vec3Lanes<W>& x, const Vec3Lanes<W>& origin,
+                                    const Vec3Lanes<W>& wi, typename Lanes<W>::F distance,
+                                    const Vec3Lanes<W>& light_normal, typename Lanes<W>::I delta) {
+    using L = Lanes<W>;
+    // A light point on a surface is offset off it too, towards the shading point.
+    const Vec3Lanes<W> light_point = x + wi * distance;
+    const Vec3Lanes<W> target =
+        select(delta, light_point, offset(light_point, select(dot(light_normal, wi) < 0.0f, light_normal, -light_normal)));
+    const typename L::I bounded = L::is_finite(distance);  // not a directional light
+    return {select(bounded, target - origin, wi), bounded ? L::splat(1.0f - 1e-4f) : L::splat(kInfinity)};
+}
+
+// Veach's power heuristic (beta = 2), for a float or for lanes of them.
+template <class F>
+inline F power_heuristic(F a, F b) {
+    const F a2 = a * a, b2 = b * b;
+    return a2 + b2 > 0.0f ? a2 / (a2 + b2) : F{};
 }
 
 }  // namespace ml

@@ -39,7 +39,8 @@ LightSampler::LightSampler(const Scene& scene) : scene_(scene) {
         const float power = kPi * channel_average(m.emission) * area * sides;
         if (!(power > 0.0f)) continue;
         entry_of_triangle_[t] = static_cast<int32_t>(entries_.size());
-        entries_.push_back({Entry::Kind::triangle, t, power, area, mesh.geometric_normal(t)});
+        entries_.push_back({Entry::Kind::triangle, t, power, area, mesh.geometric_normal(t), mesh.triangles[t],
+                            m.emission, m.double_sided});
     }
     for (uint32_t i = 0; i < scene.lights.size(); ++i) {
         const PunctualLight& light = scene.lights[i];
@@ -60,29 +61,15 @@ LightSampler::LightSampler(const Scene& scene) : scene_(scene) {
 }
 
 std::optional<LightSampler::DirectSample> LightSampler::sample_direct(vec3 x, float u_select, vec2 u) const {
-    if (table_.empty()) return std::nullopt;
-    const auto [index, pmf] = table_.sample(u_select);
-    const Entry& entry = entries_[index];
+    using L = Lanes<1>;
+    const DirectLanes<1> s = sample_direct<1>(Vec3Lanes<1>::splat(x), L::F{u_select}, L::F{u.x}, L::F{u.y}, L::splat(-1));
+    if (!s.valid[0]) return std::nullopt;
+    return s.lane(0);
+}
+
+std::optional<LightSampler::DirectSample> LightSampler::sample_punctual(const PunctualLight& light, vec3 x,
+                                                                         float pmf) const {
     DirectSample s;
-    if (entry.kind == Entry::Kind::triangle) {
-        const TriangleMesh& mesh = scene_.mesh;
-        const Material& m = scene_.materials[mesh.material_ids[entry.index]];
-        const vec3 y = point_on_triangle(mesh, entry.index, u);
-        const vec3 ny = entry.normal;
-        const vec3 to_light = y - x;
-        const float d2 = glm::dot(to_light, to_light);
-        if (!(d2 > 0.0f)) return std::nullopt;
-        s.distance = std::sqrt(d2);
-        s.wi = to_light / s.distance;
-        const float cos_light = -glm::dot(ny, s.wi);
-        if (cos_light == 0.0f || (!m.double_sided && cos_light < 0.0f)) return std::nullopt;
-        s.light_normal = ny;
-        s.radiance = m.emission;
-        s.pdf = pmf / entry.area * d2 / std::abs(cos_light);
-        s.delta = false;
-        return s;
-    }
-    const PunctualLight& light = scene_.lights[entry.index];
     s.light_normal = vec3(0.0f);
     s.pdf = pmf;
     s.delta = true;

@@ -30,6 +30,19 @@ public:
     };
     // A light point for next-event estimation at x; empty when the chosen light cannot reach x.
     std::optional<DirectSample> sample_direct(vec3 x, float u_select, vec2 u) const;
+    // The same for W shading points, lane by lane: area lights in SIMD, punctual ones one by one.
+    template <int W>
+    struct DirectLanes {
+        Vec3Lanes<W> wi, light_normal, radiance;
+        typename Lanes<W>::F distance, pdf;
+        typename Lanes<W>::I delta, valid;  // valid: sample_direct would not be empty
+        DirectSample lane(int k) const {
+            return {wi.lane(k), distance[k], light_normal.lane(k), radiance.lane(k), pdf[k], delta[k] != 0};
+        }
+    };
+    template <int W>
+    DirectLanes<W> sample_direct(const Vec3Lanes<W>& x, typename Lanes<W>::F u_select, typename Lanes<W>::F u0,
+                                 typename Lanes<W>::F u1, typename Lanes<W>::I on) const;
     // The solid-angle pdf with which sample_direct(x) picks point y (normal ny) of emissive `triangle`.
     float pdf_direct(vec3 x, uint32_t triangle, vec3 y, vec3 ny) const;
 
@@ -53,8 +66,12 @@ private:
         float power;
         float area = 0.0f;   // triangles: kept so that sampling never recomputes them
         vec3 normal{0.0f};
+        uvec3 corners{0u};   // triangles: the vertex indices, and the material's emission (one load
+        vec3 emission{0.0f}; // per lane where sample_direct gathers them)
+        bool double_sided = false;
     };
     float spot_power_factor(const PunctualLight& light) const;  // integral of the profile over the sphere
+    std::optional<DirectSample> sample_punctual(const PunctualLight& light, vec3 x, float pmf) const;
 
     const Scene& scene_;
     std::vector<Entry> entries_;
@@ -64,5 +81,60 @@ private:
     vec3 scene_center_;
     float scene_radius_;
 };
+
+template <int W>
+LightSampler::DirectLanes<W> LightSampler::sample_direct(const Vec3Lanes<W>& x, typename Lanes<W>::F u_select,
+                                                         typename Lanes<W>::F u0, typename Lanes<W>::F u1,
+                                                         typename Lanes<W>::I on) const {
+    using L = Lanes<W>;
+    using V = Vec3Lanes<W>;
+    DirectLanes<W> s{};
+    if (table_.empty()) return s;
+    typename L::I index, punctual{}, corner[3]{};
+    typename L::F pmf, area = L::splat(1.0f);
+    table_.sample<W>(on ? u_select : typename L::F{}, index, pmf);
+    V ny, emission;
+    typename L::I one_sided{};
+    const TriangleMesh& mesh = scene_.mesh;
+    L::for_each(on, [&](int k) {
+        const Entry& e = entries_[uint32_t(index[k])];
+        if (e.kind == Entry::Kind::punctual) {
+            punctual[k] = -1;
+            return;
+        }
+        corner[0][k] = int32_t(e.corners.x), corner[1][k] = int32_t(e.corners.y), corner[2][k] = int32_t(e.corners.z);
+        area[k] = e.area;
+        ny.set_lane(k, e.normal);
+        emission.set_lane(k, e.emission);
+        one_sided[k] = e.double_sided ? 0 : -1;
+    });
+    // An area light: a point y on the triangle, seen from x under solid-angle density
+    // pmf / area * d^2 / |cos_light|.
+    typename L::F b1, b2;
+    sample_triangle_barycentric<W>(u0, u1, b1, b2);
+    const V y = (1.0f - b1 - b2) * V::gather(mesh.positions.data(), corner[0]) +
+                b1 * V::gather(mesh.positions.data(), corner[1]) + b2 * V::gather(mesh.positions.data(), corner[2]);
+    const V to_light = y - x;
+    const typename L::F d2 = dot(to_light, to_light);
+    s.distance = L::sqrt(d2);
+    s.wi = to_light / s.distance;
+    const typename L::F cos_light = -dot(ny, s.wi);
+    s.valid = on & ~punctual & (d2 > 0.0f) & (cos_light != 0.0f) & ~(one_sided & (cos_light < 0.0f));
+    s.light_normal = ny;
+    s.radiance = emission;
+    s.pdf = pmf / area * d2 / L::abs(cos_light);
+    L::for_each(punctual, [&](int k) {
+        const auto p = sample_punctual(scene_.lights[entries_[uint32_t(index[k])].index], x.lane(k), pmf[k]);
+        if (!p) return;
+        s.valid[k] = -1;
+        s.wi.set_lane(k, p->wi);
+        s.distance[k] = p->distance;
+        s.light_normal.set_lane(k, p->light_normal);
+        s.radiance.set_lane(k, p->radiance);
+        s.pdf[k] = p->pdf;
+        s.delta[k] = -1;
+    });
+    return s;
+}
 
 }  // namespace ml

@@ -5,6 +5,7 @@
 #include <bit>
 #include <cstdint>
 
+#include "core/lanes.h"
 #include "core/math.h"
 
 namespace ml {
@@ -22,16 +23,25 @@ public:
 
     // Moves p off its surface to the side of n (n: the geometric normal on the side the ray leaves).
     vec3 operator()(vec3 p, vec3 n) const {
-        vec3 out;
-        for (int i = 0; i < 3; ++i) {
-            const auto ulps = static_cast<int32_t>(kIntScale * n[i]);
-            const int32_t bits = std::bit_cast<int32_t>(p[i]) + (p[i] < 0.0f ? -ulps : ulps);
-            out[i] = std::abs(p[i]) < near_origin_ ? p[i] + float_step_ * n[i] : std::bit_cast<float>(bits);
-        }
-        return out;
+        using L = Lanes<1>;
+        return (*this)(Vec3Lanes<1>{L::F{p.x}, L::F{p.y}, L::F{p.z}}, Vec3Lanes<1>{L::F{n.x}, L::F{n.y}, L::F{n.z}}).lane(0);
+    }
+    // The same, lane by lane.
+    template <int W>
+    Vec3Lanes<W> operator()(const Vec3Lanes<W>& p, const Vec3Lanes<W>& n) const {
+        return {offset<W>(p.x, n.x), offset<W>(p.y, n.y), offset<W>(p.z, n.z)};
     }
 
 private:
+    // Away from the origin, a few hundred ulps along n; near it, where ulps vanish, a fixed step.
+    template <int W>
+    typename Lanes<W>::F offset(typename Lanes<W>::F p, typename Lanes<W>::F n) const {
+        using L = Lanes<W>;
+        const typename L::I ulps = __builtin_convertvector(kIntScale * n, typename L::I);
+        const typename L::I bits = std::bit_cast<typename L::I>(p) + (p < 0.0f ? -ulps : ulps);
+        return L::abs(p) < near_origin_ ? p + float_step_ * n : std::bit_cast<typename L::F>(bits);
+    }
+
     static constexpr float kIntScale = 256.0f;
     float near_origin_;
     float float_step_;

@@ -22,6 +22,8 @@ class MaterialTable {
 public:
     explicit MaterialTable(const Scene& scene);
     BsdfParams bsdf_params(const SurfacePoint& point) const;
+    // A material's parameters without its texture (all of them, for an untextured material).
+    const BsdfParams& untextured_params(uint32_t id) const { return untextured_[id]; }
     const Material& material(uint32_t id) const { return scene_.materials[id]; }
     // Radiance leaving the surface towards `wo` (zero on the back of a single-sided emitter).
     vec3 emitted(const SurfacePoint& point, vec3 wo) const;
