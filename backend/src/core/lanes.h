@@ -11,6 +11,10 @@
 #include <cmath>
 #include <cstdint>
 
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
+
 #include "core/math.h"
 
 namespace ml {
@@ -44,17 +48,22 @@ struct Lanes {
     }
     static I splat(int32_t x) { return I{} + x; }
 
-    static bool any(I m) {
-        for (int k = 0; k < W; ++k)
-            if (m[k]) return true;
-        return false;
-    }
-    // The lanes of a mask as bits, lane k at bit k.
+    // The lanes of a mask as bits, lane k at bit k: one instruction where the registers match W.
     static uint32_t bits(I m) {
+#if defined(__AVX512F__)
+        if constexpr (W == 16) return _mm512_test_epi32_mask(std::bit_cast<__m512i>(m), std::bit_cast<__m512i>(m));
+#endif
+#if defined(__AVX__)
+        if constexpr (W == 8) return uint32_t(_mm256_movemask_ps(std::bit_cast<__m256>(m)));
+#endif
+#if defined(__SSE__)
+        if constexpr (W == 4) return uint32_t(_mm_movemask_ps(std::bit_cast<__m128>(m)));
+#endif
         uint32_t b = 0;
         for (int k = 0; k < W; ++k) b |= (m[k] ? 1u : 0u) << k;
         return b;
     }
+    static bool any(I m) { return bits(m) != 0; }
     // fn(k) for each lane k of m, in lane order.
     template <class Fn>
     static void for_each(I m, Fn&& fn) {
