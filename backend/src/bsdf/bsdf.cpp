@@ -75,26 +75,22 @@ Bsdf::Bsdf(const BsdfParams& params) : params_(params) {
     diffuse_probability_ = d + s > 0.0f ? d / (d + s) : 0.0f;
 }
 
-namespace {
-Vec3Lanes<1> one_lane(vec3 v) { return {Lanes<1>::F{v.x}, Lanes<1>::F{v.y}, Lanes<1>::F{v.z}}; }
-}  // namespace
-
 vec3 Bsdf::eval(vec3 wo, vec3 wi) const {
     BsdfLanes<1> lanes;
     put_lane(lanes, 0);
-    return lanes.evaluate(one_lane(wo), one_lane(wi)).f.lane(0);
+    return lanes.evaluate(Vec3Lanes<1>::splat(wo), Vec3Lanes<1>::splat(wi)).f.lane(0);
 }
 
 float Bsdf::pdf(vec3 wo, vec3 wi) const {
     BsdfLanes<1> lanes;
     put_lane(lanes, 0);
-    return lanes.evaluate(one_lane(wo), one_lane(wi)).pdf[0];
+    return lanes.evaluate(Vec3Lanes<1>::splat(wo), Vec3Lanes<1>::splat(wi)).pdf[0];
 }
 
 std::optional<BsdfSample> Bsdf::sample(vec3 wo, vec2 u, float u_lobe) const {
     BsdfLanes<1> lanes;
     put_lane(lanes, 0);
-    const BsdfLanes<1>::Sample s = lanes.sample(one_lane(wo), Lanes<1>::F{u.x}, Lanes<1>::F{u.y}, Lanes<1>::F{u_lobe});
+    const BsdfLanes<1>::Sample s = lanes.sample(Vec3Lanes<1>::splat(wo), Lanes<1>::F{u.x}, Lanes<1>::F{u.y}, Lanes<1>::F{u_lobe});
     if (!s.valid[0]) return std::nullopt;
     return BsdfSample{s.wi.lane(0), s.weight.lane(0), s.pdf[0], s.delta[0] != 0};
 }

@@ -6,10 +6,9 @@
 // shading frame (normal = +z) and point away from the surface.
 #include <optional>
 
-#include "core/sampling.h"
-
 #include "core/lanes.h"
 #include "core/math.h"
+#include "core/sampling.h"
 
 namespace ml {
 

@@ -13,8 +13,8 @@ namespace {
 
 constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": the pixel's R2 rotation
 constexpr uint64_t kJitterShiftStream = 0x536f626f6c787221ull;  // "Sobolxr!": its (0,2)-sequence's scramble
-// A pixel's samples go in lock step from this many on; fewer are traced one by one, which the
-// bookkeeping of the lock step would slow down (measured at 4 spp: 5-10%).
+// A pixel's samples go in lock step from this many on; fewer are traced one by one, since a packet
+// costs its full width at every step (measured at 4 spp: packets of 4 were 20% slower).
 constexpr int kMinPacketPaths = std::min(8, kPacketLanes);
 static_assert(kPacketLanes <= Bvh::kPacketSize, "a packet of paths traces its rays as one Embree packet");
 
@@ -141,8 +141,9 @@ void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
 // The vertices that segment `depth` of the paths in `on` reaches: each one's emission with its MIS
 // weight, its light connection (left in p.shadow for the caller to trace; `connecting` gets its
 // lanes) and its next segment by BSDF sampling with Russian roulette, which replaces the segment in
-// p. Returns the lanes whose paths go on. The arithmetic runs on all lanes at once; what draws
-// random numbers, samples a light or looks up a texture runs lane by lane, in each path's own order.
+// p. Returns the lanes whose paths go on. Everything runs on all lanes at once, the random numbers
+// too (each lane draws from its own generator, in its path's own order), except what is rare or
+// irregular: emission, a texture lookup, a punctual light, a glossy lobe, which go one lane at a time.
 template <int W>
 typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const Hit* hit, int depth, typename Lanes<W>::I on,
                                        uint32_t& connecting) const {

@@ -23,8 +23,7 @@ public:
 
     // Moves p off its surface to the side of n (n: the geometric normal on the side the ray leaves).
     vec3 operator()(vec3 p, vec3 n) const {
-        using L = Lanes<1>;
-        return (*this)(Vec3Lanes<1>{L::F{p.x}, L::F{p.y}, L::F{p.z}}, Vec3Lanes<1>{L::F{n.x}, L::F{n.y}, L::F{n.z}}).lane(0);
+        return (*this)(Vec3Lanes<1>::splat(p), Vec3Lanes<1>::splat(n)).lane(0);
     }
     // The same, lane by lane.
     template <int W>
