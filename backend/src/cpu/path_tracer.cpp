@@ -65,7 +65,8 @@ struct PathTracer::Packet {
     typename L::I direct_done{};              // direct_only: the non-specular vertex has been lit
     V prev_position;
     // The light connections of the vertices just shaded, traced together.
-    Ray shadow[W];
+    V shadow_origin, shadow_direction;
+    typename L::F shadow_tmax{};
     V shadow_contribution;  // added where the shadow ray is free
     V shadow_end;           // the light point, for the path's trace
 };
@@ -99,30 +100,28 @@ void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
     }
     p.prev_position = p.origin;
     uint32_t live = (1u << n) - 1u;
-    Ray segment[W];
-    Hit hit[W];
-    for (int depth = 1; live; ++depth) {  // segment k is path k's segment number `depth`
-        for (uint32_t m = live; m; m &= m - 1) {
-            const int k = std::countr_zero(m);
-            segment[k] = {p.origin.lane(k), p.direction.lane(k), kInfinity};
-        }
+    for (int depth = 1; live; ++depth) {  // lane k holds path k's segment number `depth`
         // The segments go as one packet: coherent camera rays (a pixel's samples), then scattered
         // bounces, which a 16-wide traversal still traces faster than one by one (measured:
         // cornell-box 9% faster in all, the 100k-triangle cathedral the same).
-        if (W > 1)
-            bvh_.intersect_packet(std::span<const Ray>(segment, n), live, std::span<Hit>(hit, n), depth == 1);
-        else
-            for (uint32_t m = live; m; m &= m - 1) hit[std::countr_zero(m)] = bvh_.intersect(segment[std::countr_zero(m)]);
+        typename Bvh::HitLanes<W> hits;
+        if constexpr (W > 1) {
+            hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live, depth == 1);
+        } else {
+            const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
+            hits = {typename L::I{hit ? int32_t(hit.triangle) : -1}, typename L::F{hit.t}, typename L::F{hit.u},
+                    typename L::F{hit.v}};
+        }
         rays += std::popcount(live);
         uint32_t connecting = 0;
-        live = L::bits(shade<W>(p, hit, depth, L::from_bits(live), connecting));
+        live = L::bits(shade<W>(p, hits, depth, L::from_bits(live), connecting));
         if (!connecting) continue;
         // Light connections share their end (a small light) and go as packets at every depth.
         uint32_t blocked = 0;
-        if (W > 1)
-            blocked = bvh_.occluded_packet(std::span<const Ray>(p.shadow, n), connecting);
+        if constexpr (W > 1)
+            blocked = bvh_.occluded_lanes<W>(p.shadow_origin, p.shadow_direction, p.shadow_tmax, connecting);
         else
-            blocked = bvh_.occluded(p.shadow[0]) ? 1u : 0u;
+            blocked = bvh_.occluded(Ray{p.shadow_origin.lane(0), p.shadow_direction.lane(0), p.shadow_tmax[0]}) ? 1u : 0u;
         rays += std::popcount(connecting);
         for (uint32_t m = connecting; m; m &= m - 1) {
             const int k = std::countr_zero(m);
@@ -139,34 +138,28 @@ void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
 }
 
 // The vertices that segment `depth` of the paths in `on` reaches: each one's emission with its MIS
-// weight, its light connection (left in p.shadow for the caller to trace; `connecting` gets its
+// weight, its light connection (left in p.shadow_* for the caller to trace; `connecting` gets its
 // lanes) and its next segment by BSDF sampling with Russian roulette, which replaces the segment in
 // p. Returns the lanes whose paths go on. Everything runs on all lanes at once, the random numbers
 // too (each lane draws from its own generator, in its path's own order), except what is rare or
 // irregular: emission, a texture lookup, a punctual light, a glossy lobe, which go one lane at a time.
 template <int W>
-typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const Hit* hit, int depth, typename Lanes<W>::I on,
-                                       uint32_t& connecting) const {
+typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLanes<W>& hit, int depth,
+                                       typename Lanes<W>::I on, uint32_t& connecting) const {
     using L = Lanes<W>;
     using F = typename L::F;
     using I = typename L::I;
     using V = Vec3Lanes<W>;
     const TriangleMesh& mesh = scene_.mesh;
-    I triangle{};
-    F u{}, v{};
-    L::for_each(on, [&](int k) {
-        if (hit[k]) {
-            triangle[k] = int32_t(hit[k].triangle);
-            u[k] = hit[k].u;
-            v[k] = hit[k].v;
-        } else {
-            on[k] = 0;
-            if (p.path[k].trace)
-                p.path[k].trace->segments.push_back({p.origin.lane(k), p.origin.lane(k) + p.direction.lane(k) * 1e3f,
-                                                     PathTrace::kCameraOrBsdf, vec3(0.0f)});
-        }
+    const I found = hit.triangle >= 0;
+    L::for_each(on & ~found & L::from_bits(p.tracing), [&](int k) {  // an escaped path's last segment
+        p.path[k].trace->segments.push_back({p.origin.lane(k), p.origin.lane(k) + p.direction.lane(k) * 1e3f,
+                                             PathTrace::kCameraOrBsdf, vec3(0.0f)});
     });
+    on &= found;
     if (!L::any(on)) return on;
+    const I triangle = on ? hit.triangle : I{};  // lanes without a hit read triangle 0, unused
+    const F u = hit.u, v = hit.v;
 
     // The surface point: its exact position from the barycentrics, its normals.
     I corner[3];
@@ -274,10 +267,9 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const Hit* hit, int depth, 
                                                               light.light_normal, light.delta);
         const I bounded = L::is_finite(light.distance);
         p.shadow_end = position + light.wi * (bounded ? light.distance : L::splat(1e3f));
-        for (uint32_t m = connecting; m; m &= m - 1) {
-            const int k = std::countr_zero(m);
-            p.shadow[k] = {origin.lane(k), shadow.direction.lane(k), shadow.tmax[k]};
-        }
+        p.shadow_origin = origin;
+        p.shadow_direction = shadow.direction;
+        p.shadow_tmax = shadow.tmax;
     }
     on &= ~light_only;
     if (!L::any(on)) return on;

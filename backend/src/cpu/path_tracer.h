@@ -93,8 +93,8 @@ private:
     template <int W>
     void trace_paths(PathSample* paths, int n, uint64_t& rays) const;
     template <int W>
-    typename Lanes<W>::I shade(Packet<W>& packet, const Hit* hit, int depth, typename Lanes<W>::I on,
-                               uint32_t& connecting) const;
+    typename Lanes<W>::I shade(Packet<W>& packet, const typename Bvh::HitLanes<W>& hit, int depth,
+                               typename Lanes<W>::I on, uint32_t& connecting) const;
 
     const Scene& scene_;
     const Bvh& bvh_;

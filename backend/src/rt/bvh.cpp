@@ -4,6 +4,7 @@
 
 #include <bit>
 #include <cstddef>
+#include <cstring>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -47,19 +48,6 @@ Hit hit_of(const RTCRayHit16& packet, int k) {
         hit.v = packet.hit.v[k];
     }
     return hit;
-}
-
-// Live lanes get their rays, `valid` marks them. Dead lanes get a copy of the first live ray:
-// Embree's SIMD arithmetic runs on every lane, and with whatever lay on the stack left there, a
-// 4 spp render took 1.6x as long.
-template <class RayK>
-void fill_packet(RayK& packet, int (&valid)[16], std::span<const Ray> rays, uint32_t live) {
-    const int first_live = std::countr_zero(live);
-    for (int k = 0; k < 16; ++k) {
-        const bool on = live >> k & 1u;
-        valid[k] = on ? -1 : 0;
-        set_lane(packet, k, rays[on ? k : first_live]);
-    }
 }
 
 RTCRay to_rtc(const Ray& ray) {
@@ -160,43 +148,143 @@ void Bvh::intersect(std::span<const Ray> rays, std::span<Hit> hits) const {
     }
 }
 
-void Bvh::intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<Hit> hits, bool coherent) const {
-    if (rays.size() > size_t(kPacketSize) || hits.size() < rays.size())
-        throw std::invalid_argument("Bvh::intersect_packet: more than 16 rays, or too few hits");
-    live &= (1u << rays.size()) - 1u;
+namespace {
+
+// Embree's 16-wide packet from rays in W lanes: live lanes as they are, the others (dead lanes, and
+// lanes past W) a copy of the first live ray, since Embree's SIMD arithmetic runs on every lane
+// (with whatever lay on the stack left there, a 4 spp render took 1.6x as long).
+template <int W>
+void fill_lanes(RTCRay16& packet, int (&valid)[16], const Vec3Lanes<W>& origin, const Vec3Lanes<W>& direction,
+                typename Lanes<W>::F tmax, uint32_t live) {
+    using L = Lanes<W>;
+    const int first = std::countr_zero(live);
+    if constexpr (W == 16) {
+        const typename L::I on = L::from_bits(live);
+        const Vec3Lanes<W> o = select(on, origin, Vec3Lanes<W>::splat(origin.lane(first)));
+        const Vec3Lanes<W> d = select(on, direction, Vec3Lanes<W>::splat(direction.lane(first)));
+        const typename L::F end = on ? tmax : L::splat(tmax[first]);
+        std::memcpy(packet.org_x, &o.x, sizeof o.x), std::memcpy(packet.org_y, &o.y, sizeof o.y);
+        std::memcpy(packet.org_z, &o.z, sizeof o.z), std::memcpy(packet.dir_x, &d.x, sizeof d.x);
+        std::memcpy(packet.dir_y, &d.y, sizeof d.y), std::memcpy(packet.dir_z, &d.z, sizeof d.z);
+        std::memcpy(packet.tfar, &end, sizeof end), std::memcpy(valid, &on, sizeof on);
+    } else {
+        for (int k = 0; k < 16; ++k) {
+            const bool on = k < W && (live >> k & 1u);
+            const int src = on ? k : first;
+            valid[k] = on ? -1 : 0;
+            packet.org_x[k] = origin.x[src], packet.org_y[k] = origin.y[src], packet.org_z[k] = origin.z[src];
+            packet.dir_x[k] = direction.x[src], packet.dir_y[k] = direction.y[src], packet.dir_z[k] = direction.z[src];
+            packet.tfar[k] = tmax[src];
+        }
+    }
+    for (int k = 0; k < 16; ++k) {
+        packet.tnear[k] = 0.0f;  // origins are offset off their surface instead (rt/ray.h)
+        packet.time[k] = 0.0f;
+        packet.mask[k] = 0xFFFFFFFFu;
+        packet.id[k] = 0;
+        packet.flags[k] = 0;
+    }
+}
+
+}  // namespace
+
+template <int W>
+Bvh::HitLanes<W> Bvh::intersect_lanes(const Vec3Lanes<W>& origin, const Vec3Lanes<W>& direction,
+                                      typename Lanes<W>::F tmax, uint32_t live, bool coherent) const {
+    using L = Lanes<W>;
+    static_assert(W <= kPacketSize);
+    live &= (1u << W) - 1u;
+    HitLanes<W> hits{L::splat(-1), L::splat(kInfinity), {}, {}};
+    const auto put = [&](int k, const Hit& hit) {
+        hits.triangle[k] = hit ? int32_t(hit.triangle) : -1;
+        hits.t[k] = hit.t, hits.u[k] = hit.u, hits.v[k] = hit.v;
+    };
     if (std::popcount(live) < kPacketMinLive) {
-        for (uint32_t m = live; m; m &= m - 1) hits[std::countr_zero(m)] = intersect(rays[std::countr_zero(m)]);
-        return;
+        for (uint32_t m = live; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            put(k, intersect(Ray{origin.lane(k), direction.lane(k), tmax[k]}));
+        }
+        return hits;
     }
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     if (coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     alignas(64) int valid[16];
     alignas(64) RTCRayHit16 packet;
-    fill_packet(packet.ray, valid, rays, live);
+    fill_lanes<W>(packet.ray, valid, origin, direction, tmax, live);
     for (int k = 0; k < 16; ++k) packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect16(valid, scene_, &context, &packet);
-    for (uint32_t m = live; m; m &= m - 1) hits[std::countr_zero(m)] = hit_of(packet, std::countr_zero(m));
+    for (uint32_t m = live; m; m &= m - 1) put(std::countr_zero(m), hit_of(packet, std::countr_zero(m)));
+    return hits;
 }
 
-uint32_t Bvh::occluded_packet(std::span<const Ray> rays, uint32_t live) const {
-    if (rays.size() > size_t(kPacketSize)) throw std::invalid_argument("Bvh::occluded_packet: more than 16 rays");
-    live &= (1u << rays.size()) - 1u;
+template <int W>
+uint32_t Bvh::occluded_lanes(const Vec3Lanes<W>& origin, const Vec3Lanes<W>& direction, typename Lanes<W>::F tmax,
+                             uint32_t live) const {
+    static_assert(W <= kPacketSize);
+    live &= (1u << W) - 1u;
     uint32_t blocked = 0;
     if (std::popcount(live) < kPacketMinLive) {
-        for (uint32_t m = live; m; m &= m - 1)
-            if (occluded(rays[std::countr_zero(m)])) blocked |= m & -m;
+        for (uint32_t m = live; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            if (occluded(Ray{origin.lane(k), direction.lane(k), tmax[k]})) blocked |= m & -m;
+        }
         return blocked;
     }
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     alignas(64) int valid[16];
     alignas(64) RTCRay16 packet;
-    fill_packet(packet, valid, rays, live);
+    fill_lanes<W>(packet, valid, origin, direction, tmax, live);
     rtcOccluded16(valid, scene_, &context, &packet);
     for (uint32_t m = live; m; m &= m - 1)
         if (packet.tfar[std::countr_zero(m)] < 0.0f) blocked |= m & -m;
     return blocked;
+}
+
+template Bvh::HitLanes<kPacketLanes> Bvh::intersect_lanes<kPacketLanes>(const Vec3Lanes<kPacketLanes>&,
+                                                                        const Vec3Lanes<kPacketLanes>&,
+                                                                        Lanes<kPacketLanes>::F, uint32_t, bool) const;
+template uint32_t Bvh::occluded_lanes<kPacketLanes>(const Vec3Lanes<kPacketLanes>&, const Vec3Lanes<kPacketLanes>&,
+                                                    Lanes<kPacketLanes>::F, uint32_t) const;
+
+namespace {
+// Rays [0, 16) of a span in 16 lanes (the lanes past its end copy ray 0).
+void to_lanes(std::span<const Ray> rays, Vec3Lanes<16>& origin, Vec3Lanes<16>& direction, Lanes<16>::F& tmax) {
+    for (int k = 0; k < 16; ++k) {
+        const Ray& ray = rays[size_t(k) < rays.size() ? k : 0];
+        origin.set_lane(k, ray.origin);
+        direction.set_lane(k, ray.direction);
+        tmax[k] = ray.tmax;
+    }
+}
+}  // namespace
+
+void Bvh::intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<Hit> hits, bool coherent) const {
+    if (rays.size() > size_t(kPacketSize) || hits.size() < rays.size())
+        throw std::invalid_argument("Bvh::intersect_packet: more than 16 rays, or too few hits");
+    live &= (1u << rays.size()) - 1u;
+    if (!live) return;
+    Vec3Lanes<16> origin, direction;
+    Lanes<16>::F tmax;
+    to_lanes(rays, origin, direction, tmax);
+    const HitLanes<16> lanes = intersect_lanes<16>(origin, direction, tmax, live, coherent);
+    for (uint32_t m = live; m; m &= m - 1) {
+        const int k = std::countr_zero(m);
+        Hit& hit = hits[k];
+        hit = Hit{};
+        if (lanes.triangle[k] >= 0) hit = {uint32_t(lanes.triangle[k]), lanes.t[k], lanes.u[k], lanes.v[k]};
+    }
+}
+
+uint32_t Bvh::occluded_packet(std::span<const Ray> rays, uint32_t live) const {
+    if (rays.size() > size_t(kPacketSize)) throw std::invalid_argument("Bvh::occluded_packet: more than 16 rays");
+    live &= (1u << rays.size()) - 1u;
+    if (!live) return 0;
+    Vec3Lanes<16> origin, direction;
+    Lanes<16>::F tmax;
+    to_lanes(rays, origin, direction, tmax);
+    return occluded_lanes<16>(origin, direction, tmax, live);
 }
 
 void Bvh::occluded(std::span<const Ray> rays, std::span<uint8_t> occluded) const {

@@ -64,6 +64,20 @@ public:
     void intersect_packet(std::span<const Ray> rays, uint32_t live, std::span<Hit> hits, bool coherent) const;
     // The same for occlusion: bit i of the result is set when live ray i is blocked.
     uint32_t occluded_packet(std::span<const Ray> rays, uint32_t live) const;
+    // The same for rays held in SIMD lanes (the path tracer's packets, W <= 16): ray k starts at
+    // lane k of `origin`, goes along `direction` up to tmax; the lanes of `live` are traced. Dead
+    // lanes need no rays of their own (they get a live one's). The two calls above are these.
+    template <int W>
+    struct HitLanes {
+        typename Lanes<W>::I triangle;  // -1 (Hit::kNone) where nothing is hit
+        typename Lanes<W>::F t, u, v;
+    };
+    template <int W>
+    HitLanes<W> intersect_lanes(const Vec3Lanes<W>& origin, const Vec3Lanes<W>& direction, typename Lanes<W>::F tmax,
+                                uint32_t live, bool coherent) const;
+    template <int W>
+    uint32_t occluded_lanes(const Vec3Lanes<W>& origin, const Vec3Lanes<W>& direction, typename Lanes<W>::F tmax,
+                            uint32_t live) const;
     // The same in place, for rays that mostly share an end (a VPL's rays to a tile of receivers):
     // traced as coherent packets, each ray's blocked() set.
     void occluded(std::span<OcclusionRay> rays) const;
