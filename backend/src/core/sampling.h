@@ -10,11 +10,11 @@
 namespace ml {
 
 // The concentric map of [0,1)^2 onto the unit disc (Shirley & Chiu 1997), lane by lane, in Cline's
-// single-branch form (as in pbrt): each concentric square ring
-// maps to a ring of the disc, so strata stay compact and the map is area-preserving. The ring of
-// radius r = the larger of |2u - 1| in x or y sweeps the angle (pi/4) q with |q| <= 1 about the x
-// axis, or about the y axis, where cos and sin of pi/2 - phi are sin and cos of phi: one
-// quarter-range sine and cosine serve both halves, without a branch.
+// single-branch form (as in pbrt): each concentric square ring maps to a ring of the disc, so
+// strata stay compact and the map is area-preserving. The ring of radius r (the larger of |2u - 1|
+// in x or y) sweeps the angle (pi/4) q, |q| <= 1, about the x axis or about the y axis, where cos
+// and sin of pi/2 - phi are sin and cos of phi: one quarter-range sine and cosine serve both
+// halves, without a branch.
 template <int W>
 void sample_disk_concentric(typename Lanes<W>::F ux, typename Lanes<W>::F uy, typename Lanes<W>::F& x,
                             typename Lanes<W>::F& y) {
@@ -34,8 +34,8 @@ void sample_disk_concentric(typename Lanes<W>::F ux, typename Lanes<W>::F uy, ty
 
 vec2 sample_disk_concentric(vec2 u);
 
-// Cosine-weighted hemisphere around +z, lane by lane; pdf = cos(theta) / pi. Malley's method: a uniform point on the disc lifted to the hemisphere has density cos/pi.
-// The concentric map's radius is max(|2u - 1|), so z = sqrt((1 - r)(1 + r)) is exact to rounding
+// Cosine-weighted hemisphere around +z, lane by lane; pdf = cos(theta) / pi. Malley's method: a
+// uniform point on the disc lifted to the hemisphere has density cos/pi. The concentric map's radius is max(|2u - 1|), so z = sqrt((1 - r)(1 + r)) is exact to rounding
 // at grazing angles, where 1 - |d|^2 would round to 0 and give a useless direction in the plane.
 template <int W>
 Vec3Lanes<W> sample_cosine_hemisphere(typename Lanes<W>::F ux, typename Lanes<W>::F uy) {

@@ -7,12 +7,6 @@ namespace {
 
 float channel_average(vec3 c) { return (c.x + c.y + c.z) * (1.0f / 3.0f); }
 
-vec3 point_on_triangle(const TriangleMesh& mesh, uint32_t triangle, vec2 u) {
-    const uvec3 t = mesh.triangles[triangle];
-    const vec2 b = sample_triangle_barycentric(u);
-    return (1.0f - b.x - b.y) * mesh.positions[t.x] + b.x * mesh.positions[t.y] + b.y * mesh.positions[t.z];
-}
-
 }  // namespace
 
 float LightSampler::spot_power_factor(const PunctualLight& light) const {
@@ -121,7 +115,8 @@ std::optional<LightSampler::EmissionSample> LightSampler::sample_emission(float 
                 n = -n;
             }
         }
-        s.position = point_on_triangle(mesh, entry.index, u_position);
+        const Lanes<1>::I corner[3] = {{int32_t(entry.corners.x)}, {int32_t(entry.corners.y)}, {int32_t(entry.corners.z)}};
+        s.position = points_on_triangles<1>(corner, Lanes<1>::F{u_position.x}, Lanes<1>::F{u_position.y}).lane(0);
         s.normal = n;
         s.direction = Basis::from_normal(n).to_world(sample_cosine_hemisphere(u_direction));
         // Le cos / ((1/A) (cos/pi) (1/sides) pmf)

@@ -71,6 +71,17 @@ private:
         bool double_sided = false;
     };
     float spot_power_factor(const PunctualLight& light) const;  // integral of the profile over the sphere
+    // Uniform points on W triangles (their vertex indices `corner`), lane by lane.
+    template <int W>
+    Vec3Lanes<W> points_on_triangles(const typename Lanes<W>::I (&corner)[3], typename Lanes<W>::F u0,
+                                     typename Lanes<W>::F u1) const {
+        const TriangleMesh& mesh = scene_.mesh;
+        typename Lanes<W>::F b1, b2;
+        sample_triangle_barycentric<W>(u0, u1, b1, b2);
+        return (1.0f - b1 - b2) * Vec3Lanes<W>::gather(mesh.positions.data(), corner[0]) +
+               b1 * Vec3Lanes<W>::gather(mesh.positions.data(), corner[1]) +
+               b2 * Vec3Lanes<W>::gather(mesh.positions.data(), corner[2]);
+    }
     std::optional<DirectSample> sample_punctual(const PunctualLight& light, vec3 x, float pmf) const;
 
     const Scene& scene_;
@@ -95,7 +106,6 @@ LightSampler::DirectLanes<W> LightSampler::sample_direct(const Vec3Lanes<W>& x, 
     table_.sample<W>(on ? u_select : typename L::F{}, index, pmf);
     V ny, emission;
     typename L::I one_sided{};
-    const TriangleMesh& mesh = scene_.mesh;
     L::for_each(on, [&](int k) {
         const Entry& e = entries_[uint32_t(index[k])];
         if (e.kind == Entry::Kind::punctual) {
@@ -110,10 +120,7 @@ LightSampler::DirectLanes<W> LightSampler::sample_direct(const Vec3Lanes<W>& x, 
     });
     // An area light: a point y on the triangle, seen from x under solid-angle density
     // pmf / area * d^2 / |cos_light|.
-    typename L::F b1, b2;
-    sample_triangle_barycentric<W>(u0, u1, b1, b2);
-    const V y = (1.0f - b1 - b2) * V::gather(mesh.positions.data(), corner[0]) +
-                b1 * V::gather(mesh.positions.data(), corner[1]) + b2 * V::gather(mesh.positions.data(), corner[2]);
+    const V y = points_on_triangles<W>(corner, u0, u1);
     const V to_light = y - x;
     const typename L::F d2 = dot(to_light, to_light);
     s.distance = L::sqrt(d2);

@@ -23,22 +23,6 @@ void check_device(RTCDevice device, const char* what) {
 // same with few lanes live as with all of them (thresholds of 4 and 8 measured alike).
 constexpr int kPacketMinLive = 4;
 
-template <class RayK>
-void set_lane(RayK& r, int k, const Ray& ray) {
-    r.org_x[k] = ray.origin.x;
-    r.org_y[k] = ray.origin.y;
-    r.org_z[k] = ray.origin.z;
-    r.dir_x[k] = ray.direction.x;
-    r.dir_y[k] = ray.direction.y;
-    r.dir_z[k] = ray.direction.z;
-    r.tnear[k] = 0.0f;
-    r.tfar[k] = ray.tmax;
-    r.time[k] = 0.0f;
-    r.mask[k] = 0xFFFFFFFFu;
-    r.id[k] = 0;
-    r.flags[k] = 0;
-}
-
 Hit hit_of(const RTCRayHit16& packet, int k) {
     Hit hit;
     if (packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) {
@@ -132,19 +116,9 @@ bool Bvh::occluded(const Ray& ray) const {
 
 void Bvh::intersect(std::span<const Ray> rays, std::span<Hit> hits) const {
     if (rays.size() != hits.size()) throw std::invalid_argument("Bvh::intersect: size mismatch");
-    RTCIntersectContext context;
-    rtcInitIntersectContext(&context);
-    for (size_t start = 0; start < rays.size(); start += 16) {
-        const size_t n = std::min<size_t>(16, rays.size() - start);
-        alignas(64) int valid[16];
-        alignas(64) RTCRayHit16 packet;
-        for (size_t k = 0; k < 16; ++k) {
-            valid[k] = k < n ? -1 : 0;
-            set_lane(packet.ray, int(k), rays[start + std::min(k, n - 1)]);
-            packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        rtcIntersect16(valid, scene_, &context, &packet);
-        for (size_t k = 0; k < n; ++k) hits[start + k] = hit_of(packet, int(k));
+    for (size_t start = 0; start < rays.size(); start += kPacketSize) {
+        const size_t n = std::min<size_t>(kPacketSize, rays.size() - start);
+        intersect_packet(rays.subspan(start, n), (1u << n) - 1u, hits.subspan(start, n), false);
     }
 }
 
