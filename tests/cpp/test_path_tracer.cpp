@@ -1,7 +1,7 @@
-// The path tracer's packets: paths traced in lock step, segment by segment, in SIMD lanes, get
-// exactly what each gets traced alone (radiance, AOVs, trace segments, the numbers left in its
-// generator), at any packet size, on scenes with glossy lobes, mirrors, textures, area lights and
-// every kind of punctual light.
+// The path tracer's packets: paths traced in lock step, segment by segment, in SIMD lanes, a lane
+// taking the next path when its own ends, get exactly what each gets traced alone (radiance, AOVs,
+// trace segments, the numbers left in its generator), for any number of paths, on scenes with
+// glossy lobes, mirrors, textures, area lights and every kind of punctual light.
 #include <gtest/gtest.h>
 
 #include <bit>
@@ -32,11 +32,13 @@ void expect_packets_equal_paths_alone(const Scene& scene, const std::string& nam
         Rng pick(3);
         uint64_t nonzero = 0, lit_lanes = 0;
         for (int round = 0; round < 300; ++round) {
-            const int n = 1 + round % Bvh::kPacketSize;  // more than a packet's lanes: radiance splits them
+            // From one path to several lanes' worth: lanes whose paths end take new ones.
+            constexpr int kMaxPaths = 3 * kPacketLanes + 1;
+            const int n = 1 + round % kMaxPaths;
             const float px = pick.uniform() * 64.0f, py = pick.uniform() * 48.0f;
-            PathTracer::PathSample paths[Bvh::kPacketSize];
-            PathTracer::FirstHit first[Bvh::kPacketSize];
-            PathTrace traces[Bvh::kPacketSize];
+            PathTracer::PathSample paths[kMaxPaths];
+            PathTracer::FirstHit first[kMaxPaths];
+            PathTrace traces[kMaxPaths];
             const vec2 first_light(0.25f, 0.75f);
             for (int k = 0; k < n; ++k)
                 paths[k] = {camera.ray(px + 0.01f * k, py), Rng(round, k), k % 2 ? &first_light : nullptr,

@@ -13,8 +13,11 @@ namespace {
 
 constexpr uint64_t kLightShiftStream = 0x52325f7368696674ull;  // "R2_shift": the pixel's R2 rotation
 constexpr uint64_t kJitterShiftStream = 0x536f626f6c787221ull;  // "Sobolxr!": its (0,2)-sequence's scramble
-// A pixel's samples go in lock step from this many on; fewer are traced one by one, since a packet
-// costs its full width at every step (measured at 4 spp: packets of 4 were 20% slower).
+// A tile's paths go to the lanes in batches of this many, whose buffers stay in cache; a batch's
+// last steps run with its last paths in partly empty lanes.
+constexpr size_t kBatchPaths = 1024;
+// A batch of fewer paths goes one by one: a packet costs its full width at every step (measured
+// at 4 spp, before lanes took new paths: packets of 4 were 20% slower).
 constexpr int kMinPacketPaths = std::min(8, kPacketLanes);
 static_assert(kPacketLanes <= Bvh::kPacketSize, "a packet of paths traces its rays as one Embree packet");
 
@@ -54,21 +57,40 @@ template <int W>
 struct PathTracer::Packet {
     using L = Lanes<W>;
     using V = Vec3Lanes<W>;
-    PathSample* path;  // W of them; lanes past the packet's paths are never live
-    RngLanes<W> rng;   // the paths' generators, written back to them at the end
+    PathSample* path[W];  // each lane's path while it is live
+    RngLanes<W> rng;      // the paths' generators, written back to them as they end
     uint32_t first_light = 0;  // the paths whose first light sample is still to come
     uint32_t tracing = 0;      // the paths that record their segments
-    V origin, direction;  // the segment to trace next
-    V beta = V::splat(vec3(1.0f));
-    typename L::F prev_pdf{};                 // solid-angle pdf of the BSDF sample that made the segment
-    typename L::I prev_delta = L::splat(-1);  // the camera ray, or a mirror bounce: no light sample competes
-    typename L::I direct_done{};              // direct_only: the non-specular vertex has been lit
+    typename L::I depth{};     // the number of the segment to trace next: 1 is the camera ray
+    V origin, direction;       // that segment
+    V beta;
+    typename L::F prev_pdf{};   // solid-angle pdf of the BSDF sample that made the segment
+    typename L::I prev_delta{};  // the camera ray, or a mirror bounce: no light sample competes
+    typename L::I direct_done{};  // direct_only: the non-specular vertex has been lit
     V prev_position;
     // The light connections of the vertices just shaded, traced together.
     V shadow_origin, shadow_direction;
     typename L::F shadow_tmax{};
     V shadow_contribution;  // added where the shadow ray is free
     V shadow_end;           // the light point, for the path's trace
+
+    // Lane k takes `sample`, at its camera ray.
+    void start(int k, PathSample& sample) {
+        path[k] = &sample;
+        sample.radiance = vec3(0.0f);
+        rng.load(k, sample.rng);
+        const uint32_t bit = 1u << k;
+        first_light = sample.first_light ? first_light | bit : first_light & ~bit;
+        tracing = sample.trace ? tracing | bit : tracing & ~bit;
+        depth[k] = 1;
+        origin.set_lane(k, sample.ray.origin);
+        direction.set_lane(k, sample.ray.direction);
+        beta.set_lane(k, vec3(1.0f));
+        prev_pdf[k] = 0.0f;
+        prev_delta[k] = -1;
+        direct_done[k] = 0;
+        prev_position.set_lane(k, sample.ray.origin);
+    }
 };
 
 vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit, PathTrace* trace,
@@ -80,33 +102,33 @@ vec3 PathTracer::radiance(Ray ray, Rng& rng, uint64_t& rays, FirstHit* first_hit
 }
 
 void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
-    if (paths.size() > size_t(Bvh::kPacketSize)) throw std::invalid_argument("PathTracer::radiance: more than 16 paths");
-    for (size_t first = 0; first < paths.size(); first += kPacketLanes)
-        trace_paths<kPacketLanes>(paths.data() + first, int(std::min<size_t>(kPacketLanes, paths.size() - first)), rays);
+    trace_paths<kPacketLanes>(paths.data(), paths.size(), rays);
 }
 
 template <int W>
-void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
+void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const {
     using L = Lanes<W>;
     Packet<W> p;
-    p.path = paths;
-    for (int k = 0; k < n; ++k) {
-        paths[k].radiance = vec3(0.0f);
-        p.origin.set_lane(k, paths[k].ray.origin);
-        p.direction.set_lane(k, paths[k].ray.direction);
-        p.rng.load(k, paths[k].rng);
-        p.first_light |= paths[k].first_light ? 1u << k : 0u;
-        p.tracing |= paths[k].trace ? 1u << k : 0u;
-    }
-    p.prev_position = p.origin;
-    uint32_t live = (1u << n) - 1u;
-    for (int depth = 1; live; ++depth) {  // lane k holds path k's segment number `depth`
-        // The segments go as one packet: coherent camera rays (a pixel's samples), then scattered
-        // bounces, which a 16-wide traversal still traces faster than one by one (measured:
-        // cornell-box 9% faster in all, the 100k-triangle cathedral the same).
+    size_t next = 0;    // the next path to start
+    uint32_t live = 0;  // the lanes whose paths are under way
+    while (true) {
+        // A lane whose path has ended takes the next one: the lanes stay full until the paths run
+        // out, whatever depth each path ends at. (Measured on cornell-box: at 16 spp as fast as a
+        // pixel's samples in lock step, whose rays stay coherent but whose lanes empty; at 4 spp
+        // 1.5x the speed of those paths traced one by one.)
+        for (uint32_t idle = ~live & ((1u << W) - 1u); idle && next < n; idle &= idle - 1) {
+            p.start(std::countr_zero(idle), paths[next++]);
+            live |= idle & -idle;
+        }
+        if (!live) break;
+        // The segments go as one packet: coherent camera rays (a pixel's samples), then a mix of
+        // scattered bounces and new paths' camera rays, which a 16-wide traversal still traces
+        // faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
+        // cathedral the same).
         typename Bvh::HitLanes<W> hits;
         if constexpr (W > 1) {
-            hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live, depth == 1);
+            const bool cameras_only = (live & ~L::bits(p.depth == 1)) == 0;
+            hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live, cameras_only);
         } else {
             const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
             hits = {typename L::I{hit ? int32_t(hit.triangle) : -1}, typename L::F{hit.t}, typename L::F{hit.u},
@@ -114,38 +136,47 @@ void PathTracer::trace_paths(PathSample* paths, int n, uint64_t& rays) const {
         }
         rays += std::popcount(live);
         uint32_t connecting = 0;
-        live = L::bits(shade<W>(p, hits, depth, L::from_bits(live), connecting));
-        if (!connecting) continue;
-        // Light connections share their end (a small light) and go as packets at every depth.
-        uint32_t blocked = 0;
-        if constexpr (W > 1)
-            blocked = bvh_.occluded_lanes<W>(p.shadow_origin, p.shadow_direction, p.shadow_tmax, connecting);
-        else
-            blocked = bvh_.occluded(Ray{p.shadow_origin.lane(0), p.shadow_direction.lane(0), p.shadow_tmax[0]}) ? 1u : 0u;
-        rays += std::popcount(connecting);
-        for (uint32_t m = connecting; m; m &= m - 1) {
-            const int k = std::countr_zero(m);
-            const bool free = !(blocked & (m & -m));
-            const vec3 contribution = p.shadow_contribution.lane(k);
-            if (free) paths[k].radiance += contribution;
-            if (paths[k].trace)
-                paths[k].trace->segments.push_back({p.prev_position.lane(k), p.shadow_end.lane(k),
+        const uint32_t going_on = L::bits(shade<W>(p, hits, L::from_bits(live), connecting));
+        if (connecting) {
+            // Light connections share their end (a small light) and go as packets at every depth.
+            uint32_t blocked = 0;
+            if constexpr (W > 1)
+                blocked = bvh_.occluded_lanes<W>(p.shadow_origin, p.shadow_direction, p.shadow_tmax, connecting);
+            else
+                blocked = bvh_.occluded(Ray{p.shadow_origin.lane(0), p.shadow_direction.lane(0), p.shadow_tmax[0]})
+                              ? 1u
+                              : 0u;
+            rays += std::popcount(connecting);
+            for (uint32_t m = connecting; m; m &= m - 1) {
+                const int k = std::countr_zero(m);
+                PathSample& path = *p.path[k];
+                const bool free = !(blocked & (m & -m));
+                const vec3 contribution = p.shadow_contribution.lane(k);
+                if (free) path.radiance += contribution;
+                if (path.trace)
+                    path.trace->segments.push_back({p.prev_position.lane(k), p.shadow_end.lane(k),
                                                     free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
                                                     free ? contribution : vec3(0.0f)});
+            }
         }
+        for (uint32_t ended = live & ~going_on; ended; ended &= ended - 1) {
+            const int k = std::countr_zero(ended);
+            p.rng.store(k, p.path[k]->rng);
+        }
+        live = going_on;
+        p.depth += 1;
     }
-    for (int k = 0; k < n; ++k) p.rng.store(k, paths[k].rng);
 }
 
-// The vertices that segment `depth` of the paths in `on` reaches: each one's emission with its MIS
+// The vertices that the segments of the paths in `on` reach: each one's emission with its MIS
 // weight, its light connection (left in p.shadow_* for the caller to trace; `connecting` gets its
 // lanes) and its next segment by BSDF sampling with Russian roulette, which replaces the segment in
 // p. Returns the lanes whose paths go on. Everything runs on all lanes at once, the random numbers
 // too (each lane draws from its own generator, in its path's own order), except what is rare or
 // irregular: emission, a texture lookup, a punctual light, a glossy lobe, which go one lane at a time.
 template <int W>
-typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLanes<W>& hit, int depth,
-                                       typename Lanes<W>::I on, uint32_t& connecting) const {
+typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLanes<W>& hit, typename Lanes<W>::I on,
+                                       uint32_t& connecting) const {
     using L = Lanes<W>;
     using F = typename L::F;
     using I = typename L::I;
@@ -153,7 +184,7 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     const TriangleMesh& mesh = scene_.mesh;
     const I found = hit.triangle >= 0;
     L::for_each(on & ~found & L::from_bits(p.tracing), [&](int k) {  // an escaped path's last segment
-        p.path[k].trace->segments.push_back({p.origin.lane(k), p.origin.lane(k) + p.direction.lane(k) * 1e3f,
+        p.path[k]->trace->segments.push_back({p.origin.lane(k), p.origin.lane(k) + p.direction.lane(k) * 1e3f,
                                              PathTrace::kCameraOrBsdf, vec3(0.0f)});
     });
     on &= found;
@@ -205,15 +236,14 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
                             : power_heuristic(p.prev_pdf[k], lights_.pdf_direct(p.prev_position.lane(k), sp.triangle,
                                                                                 sp.position, sp.geometric_normal));
         const vec3 contribution = p.beta.lane(k) * emitted * weight;
-        p.path[k].radiance += contribution;
+        p.path[k]->radiance += contribution;
         hit_contribution.set_lane(k, contribution);
     });
     L::for_each(on & L::from_bits(p.tracing), [&](int k) {
-        p.path[k].trace->segments.push_back({p.origin.lane(k), position.lane(k), PathTrace::kCameraOrBsdf,
+        p.path[k]->trace->segments.push_back({p.origin.lane(k), position.lane(k), PathTrace::kCameraOrBsdf,
                                              hit_contribution.lane(k)});
     });
-    if (depth >= settings_.max_depth) return I{};
-    on &= ~p.direct_done;
+    on &= (p.depth < settings_.max_depth) & ~p.direct_done;
     if (!L::any(on)) return on;
 
     // Shade on the side the path arrives from; a shading normal that disagrees with the
@@ -229,8 +259,8 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
             Bsdf(materials_.bsdf_params(point(k))).put_lane(bsdf, k);
         else
             bsdfs_[material[k]].put_lane(bsdf, k);
-        if (depth == 1 && p.path[k].first_hit) {
-            PathTracer::FirstHit& first = *p.path[k].first_hit;
+        if (p.depth[k] == 1 && p.path[k]->first_hit) {
+            PathTracer::FirstHit& first = *p.path[k]->first_hit;
             first.hit = true;
             first.position = position.lane(k);
             first.normal = ns.lane(k);
@@ -250,7 +280,7 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     const F u_select = p.rng.uniform(lit);
     F u_light0 = p.rng.uniform(lit), u_light1 = p.rng.uniform(lit);  // drawn either way: later dimensions stay
     L::for_each(lit & L::from_bits(p.first_light), [&](int k) {
-        const vec2 u = *p.path[k].first_light;
+        const vec2 u = *p.path[k]->first_light;
         u_light0[k] = u.x, u_light1[k] = u.y;
         p.first_light &= ~(1u << k);
     });
@@ -286,9 +316,9 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     if (settings_.direct_only) p.direct_done |= on & ~bs.delta;
     // Russian roulette on the throughput (pbrt-v4): a path that keeps its energy is never cut,
     // so a furnace of albedo 0.99 keeps low variance; a dark path ends early.
-    if (depth + 1 >= settings_.rr_depth) {
-        const F survive = max_component(p.beta);
-        const I roulette = on & ~p.direct_done & (survive < 1.0f);
+    const F survive = max_component(p.beta);
+    const I roulette = on & (p.depth + 1 >= settings_.rr_depth) & ~p.direct_done & (survive < 1.0f);
+    if (L::any(roulette)) {
         on &= ~(roulette & ~(p.rng.uniform(roulette) < survive));
         p.beta = select(roulette & on, p.beta / survive, p.beta);
     }
@@ -307,6 +337,30 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
         if (cancel && cancel->load(std::memory_order_relaxed)) throw Cancelled();
         uint64_t rays = 0;
         const int x0 = int(tile % tiles_x) * kTile, y0 = int(tile / tiles_x) * kTile;
+        // The tile's paths, pixel by pixel and each pixel's in sample order, in batches.
+        std::vector<PathSample> paths;
+        std::vector<FirstHit> first;
+        std::vector<vec2> first_light;
+        std::vector<size_t> pixel_of;
+        const size_t batch = std::min<size_t>(kBatchPaths, size_t(kTile) * kTile * count);
+        paths.reserve(batch), first.reserve(batch), first_light.reserve(batch), pixel_of.reserve(batch);
+        auto trace_batch = [&] {
+            if (paths.size() >= size_t(kMinPacketPaths))
+                this->template trace_paths<kPacketLanes>(paths.data(), paths.size(), rays);
+            else  // too few to pay for the lock step
+                this->template trace_paths<1>(paths.data(), paths.size(), rays);
+            // Each pixel's sums in sample order: the same at any split into passes and batches.
+            for (size_t i = 0; i < paths.size(); ++i) {
+                const size_t pixel = pixel_of[i];
+                for (int c = 0; c < 3; ++c) {
+                    acc.color[3 * pixel + c] += paths[i].radiance[c];
+                    acc.albedo[3 * pixel + c] += first[i].albedo[c];
+                    acc.normal[3 * pixel + c] += first[i].normal[c];
+                }
+                acc.depth[pixel] += first[i].hit ? camera.view_depth(first[i].position) : 0.0f;
+            }
+            paths.clear(), first.clear(), first_light.clear(), pixel_of.clear();
+        };
         for (int y = y0; y < std::min(y0 + kTile, acc.height); ++y)
             for (int x = x0; x < std::min(x0 + kTile, acc.width); ++x) {
                 const size_t pixel = size_t(y) * acc.width + x;
@@ -314,40 +368,22 @@ void PathTracer::render_pass(const PinholeCamera& camera, uint64_t seed, uint32_
                 const vec2 shift = Rng(pixel_seed, kLightShiftStream).uniform2();
                 Rng scrambles(pixel_seed, kJitterShiftStream);
                 const uvec2 scramble(scrambles.next_u32(), scrambles.next_u32());
-                const bool traced = trace_pixel && trace_pixel->x == x && trace_pixel->y == y;
-                // The pixel's samples in packets, their sums in sample order: the same at any split.
-                const uint32_t end = first_sample + count;
-                for (uint32_t s0 = first_sample; s0 < end; s0 += kPacketLanes) {
-                    const int n = int(std::min<uint32_t>(kPacketLanes, end - s0));
-                    PathSample paths[kPacketLanes];
-                    FirstHit first[kPacketLanes];
-                    vec2 first_light[kPacketLanes];
-                    if (traced && traces) traces->reserve(traces->size() + n);  // the paths keep pointers
-                    for (int k = 0; k < n; ++k) {
-                        const uint32_t s = s0 + k;
-                        Rng rng(pixel_seed, s);
-                        rng.uniform2();  // where the jitter was drawn: the path's numbers stay as they were
-                        const vec2 jitter = sobol02_point(s, scramble);
-                        first_light[k] = r2_point(s, shift);
-                        PathTrace* trace = nullptr;
-                        if (traced && traces && s < uint32_t(trace_paths)) trace = &traces->emplace_back();
-                        paths[k] = {camera.ray(x + jitter.x, y + jitter.y), rng, &first_light[k], &first[k], trace};
-                    }
-                    if (n >= kMinPacketPaths)
-                        this->template trace_paths<kPacketLanes>(paths, n, rays);
-                    else  // too few to pay for the lock step
-                        for (int k = 0; k < n; ++k)
-                            this->template trace_paths<1>(&paths[k], 1, rays);
-                    for (int k = 0; k < n; ++k) {
-                        for (int c = 0; c < 3; ++c) {
-                            acc.color[3 * pixel + c] += paths[k].radiance[c];
-                            acc.albedo[3 * pixel + c] += first[k].albedo[c];
-                            acc.normal[3 * pixel + c] += first[k].normal[c];
-                        }
-                        acc.depth[pixel] += first[k].hit ? camera.view_depth(first[k].position) : 0.0f;
-                    }
+                const bool traced = trace_pixel && trace_pixel->x == x && trace_pixel->y == y && traces;
+                if (traced) traces->reserve(traces->size() + std::min<uint32_t>(count, trace_paths));  // paths point in
+                for (uint32_t s = first_sample; s < first_sample + count; ++s) {
+                    Rng rng(pixel_seed, s);
+                    rng.uniform2();  // where the jitter was drawn: the path's numbers stay as they were
+                    const vec2 jitter = sobol02_point(s, scramble);
+                    // (The vectors never grow past their reserve: the pointers into them hold.)
+                    first_light.push_back(r2_point(s, shift));
+                    first.emplace_back();
+                    pixel_of.push_back(pixel);
+                    PathTrace* trace = traced && s < uint32_t(trace_paths) ? &traces->emplace_back() : nullptr;
+                    paths.push_back({camera.ray(x + jitter.x, y + jitter.y), rng, &first_light.back(), &first.back(), trace});
+                    if (paths.size() == batch) trace_batch();
                 }
             }
+        if (!paths.empty()) trace_batch();
         rays_total += rays;
     });
     acc.samples += count;

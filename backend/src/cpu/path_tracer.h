@@ -71,11 +71,12 @@ public:
         PathTrace* trace = nullptr;
         vec3 radiance{0.0f};
     };
-    // Up to Bvh::kPacketSize paths, kPacketLanes at a time in lock step, segment by segment: each
-    // path in a SIMD lane of the shading (core/lanes.h), and their rays reach Embree as packets: a
-    // pixel's samples start together, and their camera rays and light connections stay coherent.
-    // Each path draws from its own rng as it would alone, and gets the radiance, to the bit, that
-    // the single-path call above returns (the same code, one lane wide).
+    // Any number of paths, kPacketLanes at a time in lock step, segment by segment: each path in a
+    // SIMD lane of the shading (core/lanes.h), and their rays reach Embree as packets. A lane whose
+    // path ends takes the next path in the span, so a pixel's samples start together (their camera
+    // rays and light connections coherent) and the lanes stay full. Each path draws from its own
+    // rng as it would alone, and gets the radiance, to the bit, that the single-path call above
+    // returns (the same code, one lane wide).
     void radiance(std::span<PathSample> paths, uint64_t& rays) const;
 
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
@@ -89,12 +90,12 @@ public:
 private:
     template <int W>
     struct Packet;
-    // paths[0, n) (n <= W) in W lanes, segment by segment: one path alone with W = 1.
+    // paths[0, n) in W lanes, segment by segment: one path at a time with W = 1.
     template <int W>
-    void trace_paths(PathSample* paths, int n, uint64_t& rays) const;
+    void trace_paths(PathSample* paths, size_t n, uint64_t& rays) const;
     template <int W>
-    typename Lanes<W>::I shade(Packet<W>& packet, const typename Bvh::HitLanes<W>& hit, int depth,
-                               typename Lanes<W>::I on, uint32_t& connecting) const;
+    typename Lanes<W>::I shade(Packet<W>& packet, const typename Bvh::HitLanes<W>& hit, typename Lanes<W>::I on,
+                               uint32_t& connecting) const;
 
     const Scene& scene_;
     const Bvh& bvh_;
