@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -35,8 +36,9 @@ TEST(Lanes, RngLanesDrawWhatEachRngDraws) {
     for (int draw = 0; draw < 2000; ++draw) {
         const L::I m = L::from_bits(masks.next_u32());  // a random set of lanes draws
         const L::F u = lanes.uniform(m);
-        for (int k = 0; k < kPacketLanes; ++k)
+        for (int k = 0; k < kPacketLanes; ++k) {
             if (m[k]) ASSERT_EQ(std::bit_cast<uint32_t>(alone[k].uniform()), std::bit_cast<uint32_t>(u[k])) << k;
+        }
     }
     for (int k = 0; k < kPacketLanes; ++k) {
         Rng back(0, 0);
@@ -74,6 +76,38 @@ TEST(Lanes, MaskBitsRoundTripAndSelect) {
 }
 
 // Lane k of the packet-wide samplers is the scalar sampler's answer for lane k's numbers.
+TEST(Lanes, GathersReadWhatEachLaneIndexes) {
+    struct Record {
+        float weight;
+        vec3 point;
+        uint32_t id;
+    };
+    std::vector<Record> records;
+    std::vector<vec3> points;
+    std::vector<uint32_t> ids;
+    Rng rng(11);
+    for (int i = 0; i < 97; ++i) {
+        records.push_back({rng.uniform(), vec3(rng.uniform(), -rng.uniform(), float(i)), rng.next_u32()});
+        points.push_back(records.back().point);
+        ids.push_back(records.back().id);
+    }
+    for (int round = 0; round < 200; ++round) {
+        L::I index;
+        for (int k = 0; k < kPacketLanes; ++k) index[k] = int32_t(rng.next_u32() % records.size());
+        const Vec3Lanes<kPacketLanes> p = Vec3Lanes<kPacketLanes>::gather(points.data(), index);
+        const L::I id = L::gather_int(ids.data(), index);
+        const L::F weight = L::gather_field(records.data(), offsetof(Record, weight), index);
+        const L::I id_field = std::bit_cast<L::I>(L::gather_field(records.data(), offsetof(Record, id), index));
+        for (int k = 0; k < kPacketLanes; ++k) {
+            const Record& r = records[uint32_t(index[k])];
+            ASSERT_EQ(p.lane(k), r.point) << "lane " << k;
+            ASSERT_EQ(uint32_t(id[k]), r.id);
+            ASSERT_EQ(weight[k], r.weight);
+            ASSERT_EQ(uint32_t(id_field[k]), r.id);
+        }
+    }
+}
+
 TEST(Lanes, SamplersLaneByLaneEqualScalar) {
     const AliasTable table(std::vector<float>{0.5f, 3.0f, 0.0f, 1.25f, 2.0f});
     Rng rng(11);

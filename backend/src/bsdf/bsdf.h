@@ -5,6 +5,7 @@
 // lobe is sampled exactly. Perfect mirrors are a delta lobe. All directions are in the local
 // shading frame (normal = +z) and point away from the surface.
 #include <optional>
+#include <vector>
 
 #include "core/lanes.h"
 #include "core/math.h"
@@ -115,6 +116,33 @@ public:
 private:
     BsdfParams params_;
     float diffuse_probability_;
+};
+
+// Fixed BSDFs (the untextured materials'), by index, laid out for lanes to gather.
+class BsdfTable {
+public:
+    void push_back(const Bsdf& bsdf) {
+        BsdfLanes<1> one;
+        bsdf.put_lane(one, 0);
+        diffuse_.push_back(one.diffuse.lane(0));
+        specular_.push_back(one.specular.lane(0));
+        exponent_.push_back(one.exponent[0]);
+        diffuse_probability_.push_back(one.diffuse_probability[0]);
+        mirror_.push_back(one.mirror[0]);
+    }
+    // BSDF index[k] in lane k.
+    template <int W>
+    BsdfLanes<W> gather(typename Lanes<W>::I index) const {
+        using L = Lanes<W>;
+        return {Vec3Lanes<W>::gather(diffuse_.data(), index), Vec3Lanes<W>::gather(specular_.data(), index),
+                L::gather(exponent_.data(), index), L::gather(diffuse_probability_.data(), index),
+                L::gather_int(mirror_.data(), index)};
+    }
+
+private:
+    std::vector<vec3> diffuse_, specular_;
+    std::vector<float> exponent_, diffuse_probability_;
+    std::vector<int32_t> mirror_;
 };
 
 template <int W>

@@ -10,6 +10,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #if defined(__SSE__)
 #include <immintrin.h>
@@ -88,9 +89,38 @@ struct Lanes {
     static F max(F a, F b) { return a < b ? b : a; }  // std::max, lane by lane
     static I is_finite(F x) { return (std::bit_cast<I>(x) & 0x7f800000) != 0x7f800000; }
 
-    // base[index[k]] in lane k.
+    // base[index[k]] in lane k (every lane's index must be valid): one gather instruction where the
+    // registers match W.
+    static F gather(const float* base, I index) {
+#if defined(__AVX512F__)
+        if constexpr (W == 16)  // (the masked form: GCC 12 warns of the plain one's undefined source)
+            return std::bit_cast<F>(_mm512_mask_i32gather_ps(_mm512_setzero_ps(), __mmask16(0xffff),
+                                                             std::bit_cast<__m512i>(index), base, sizeof(float)));
+#endif
+#if defined(__AVX2__)
+        if constexpr (W == 8)
+            return std::bit_cast<F>(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, std::bit_cast<__m256i>(index),
+                                                             _mm256_castsi256_ps(_mm256_set1_epi32(-1)), sizeof(float)));
+#endif
+        F r;
+        for (int k = 0; k < W; ++k) {
+            float x;  // copied as bytes: base may hold 32-bit ints (gather_int, gather_field)
+            std::memcpy(&x, base + index[k], sizeof x);
+            r[k] = x;
+        }
+        return r;
+    }
+    // The 32-bit field at byte `offset` of structs[index[k]] in lane k, as floats.
+    template <class S>
+    static F gather_field(const S* structs, size_t offset, I index) {
+        static_assert(sizeof(S) % sizeof(float) == 0, "a whole number of 32-bit words per struct");
+        const auto* field = reinterpret_cast<const float*>(reinterpret_cast<const char*>(structs) + offset);
+        return gather(field, index * int32_t(sizeof(S) / sizeof(float)));
+    }
     template <class T>
     static I gather_int(const T* base, I index) {
+        if constexpr (sizeof(T) == sizeof(float))
+            return std::bit_cast<I>(gather(reinterpret_cast<const float*>(base), index));
         I r;
         for (int k = 0; k < W; ++k) r[k] = static_cast<int32_t>(base[index[k]]);
         return r;
@@ -122,9 +152,10 @@ struct Vec3Lanes {
     }
     // v[index[k]] in lane k.
     static Vec3Lanes gather(const vec3* v, I index) {
-        Vec3Lanes r;
-        for (int k = 0; k < W; ++k) r.set_lane(k, v[index[k]]);
-        return r;
+        static_assert(sizeof(vec3) == 3 * sizeof(float));
+        const float* x = &v->x;
+        const I at = index * 3;
+        return {L::gather(x, at), L::gather(x + 1, at), L::gather(x + 2, at)};
     }
 
     friend Vec3Lanes operator+(Vec3Lanes a, Vec3Lanes b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }

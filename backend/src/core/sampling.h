@@ -110,14 +110,9 @@ public:
         const D cell_d = n - 1.0 < x ? D{} + (n - 1.0) : x;
         const typename L::I cell = __builtin_convertvector(cell_d, typename L::I);
         const D rest = x - __builtin_convertvector(cell, D);
-        typename L::I alias;
-        D threshold;
-        for (int k = 0; k < W; ++k) {
-            threshold[k] = threshold_[uint32_t(cell[k])];
-            alias[k] = int32_t(alias_[uint32_t(cell[k])]);
-        }
-        index = __builtin_convertvector(rest < threshold, typename L::I) ? cell : alias;
-        for (int k = 0; k < W; ++k) pmf[k] = pmf_[uint32_t(index[k])];
+        const D threshold = __builtin_convertvector(L::gather(threshold_.data(), cell), D);
+        index = __builtin_convertvector(rest < threshold, typename L::I) ? cell : L::gather_int(alias_.data(), cell);
+        pmf = L::gather(pmf_.data(), index);
     }
     float pmf(uint32_t index) const { return pmf_[index]; }
     size_t size() const { return pmf_.size(); }

@@ -46,7 +46,7 @@ PathTracer::PathTracer(const Scene& scene, const Bvh& bvh, const LightSampler& l
                        PathTracerSettings settings)
     : scene_(scene), bvh_(bvh), lights_(lights), materials_(materials), settings_(settings) {
     for (uint32_t m = 0; m < scene.materials.size(); ++m) {
-        bsdfs_.emplace_back(materials.untextured_params(m));
+        bsdfs_.push_back(Bsdf(materials.untextured_params(m)));
         textured_.push_back(materials.material(m).base_color_texture >= 0);
         emissive_.push_back(materials.material(m).is_emissive());
     }
@@ -61,6 +61,7 @@ struct PathTracer::Packet {
     RngLanes<W> rng;      // the paths' generators, written back to them as they end
     uint32_t first_light = 0;  // the paths whose first light sample is still to come
     uint32_t tracing = 0;      // the paths that record their segments
+    uint32_t first_hits = 0;   // the paths that report their first hit
     typename L::I depth{};     // the number of the segment to trace next: 1 is the camera ray
     V origin, direction;       // that segment
     V beta;
@@ -82,6 +83,7 @@ struct PathTracer::Packet {
         const uint32_t bit = 1u << k;
         first_light = sample.first_light ? first_light | bit : first_light & ~bit;
         tracing = sample.trace ? tracing | bit : tracing & ~bit;
+        first_hits = sample.first_hit ? first_hits | bit : first_hits & ~bit;
         depth[k] = 1;
         origin.set_lane(k, sample.ray.origin);
         direction.set_lane(k, sample.ray.direction);
@@ -193,11 +195,10 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     const F u = hit.u, v = hit.v;
 
     // The surface point: its exact position from the barycentrics, its normals.
-    I corner[3];
-    for (int k = 0; k < W; ++k) {
-        const uvec3 t = mesh.triangles[uint32_t(triangle[k])];
-        corner[0][k] = int32_t(t.x), corner[1][k] = int32_t(t.y), corner[2][k] = int32_t(t.z);
-    }
+    static_assert(sizeof(uvec3) == 3 * sizeof(uint32_t));
+    const uint32_t* corners = &mesh.triangles.data()->x;
+    const I corner[3] = {L::gather_int(corners, triangle * 3), L::gather_int(corners + 1, triangle * 3),
+                         L::gather_int(corners + 2, triangle * 3)};
     const V p0 = V::gather(mesh.positions.data(), corner[0]);
     const V p1 = V::gather(mesh.positions.data(), corner[1]);
     const V p2 = V::gather(mesh.positions.data(), corner[2]);
@@ -253,19 +254,15 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     ns = select(dot(ns, wo) <= 0.0f, ng, ns);
     const BasisLanes<W> frame = BasisLanes<W>::from_normal(ns);
     const V wo_local = frame.to_local(wo);
-    BsdfLanes<W> bsdf;
-    L::for_each(on, [&](int k) {
-        if (textured_[material[k]])
-            Bsdf(materials_.bsdf_params(point(k))).put_lane(bsdf, k);
-        else
-            bsdfs_[material[k]].put_lane(bsdf, k);
-        if (p.depth[k] == 1 && p.path[k]->first_hit) {
-            PathTracer::FirstHit& first = *p.path[k]->first_hit;
-            first.hit = true;
-            first.position = position.lane(k);
-            first.normal = ns.lane(k);
-            first.albedo = bsdf.diffuse.lane(k) + bsdf.specular.lane(k);
-        }
+    BsdfLanes<W> bsdf = bsdfs_.gather<W>(material);
+    L::for_each(on & (L::gather_int(textured_.data(), material) != 0),
+                [&](int k) { Bsdf(materials_.bsdf_params(point(k))).put_lane(bsdf, k); });
+    L::for_each(on & (p.depth == 1) & L::from_bits(p.first_hits), [&](int k) {
+        PathTracer::FirstHit& first = *p.path[k]->first_hit;
+        first.hit = true;
+        first.position = position.lane(k);
+        first.normal = ns.lane(k);
+        first.albedo = bsdf.diffuse.lane(k) + bsdf.specular.lane(k);
     });
     const V origin = bvh_.offset()(position, ng);
     p.prev_position = select(on, position, p.prev_position);  // the shadow ray's start; the next MIS point

@@ -103,8 +103,8 @@ private:
     const MaterialTable& materials_;
     PathTracerSettings settings_;
     // By material: the BSDF of an untextured one, and what sends a hit down the lane-by-lane path.
-    std::vector<Bsdf> bsdfs_;
-    std::vector<uint8_t> textured_, emissive_;
+    BsdfTable bsdfs_;
+    std::vector<int32_t> textured_, emissive_;
 };
 
 // The shadow ray of next-event estimation from `origin` (x offset off its surface) towards light

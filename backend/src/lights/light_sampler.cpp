@@ -34,7 +34,7 @@ LightSampler::LightSampler(const Scene& scene) : scene_(scene) {
         if (!(power > 0.0f)) continue;
         entry_of_triangle_[t] = static_cast<int32_t>(entries_.size());
         entries_.push_back({Entry::Kind::triangle, t, power, area, mesh.geometric_normal(t), mesh.triangles[t],
-                            m.emission, m.double_sided});
+                            m.emission, m.double_sided ? 0 : -1});
     }
     for (uint32_t i = 0; i < scene.lights.size(); ++i) {
         const PunctualLight& light = scene.lights[i];

@@ -2,8 +2,11 @@
 // Every light of a scene in one table, chosen in proportion to its power: emissive triangles
 // (area lights) and KHR_lights_punctual point, spot and directional lights. Two kinds of samples:
 // towards a shading point (next-event estimation) and out of a light (particle and VPL tracing).
+#include <bit>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <type_traits>
 #include <vector>
 
 #include "core/math.h"
@@ -60,15 +63,16 @@ public:
     float selection_pmf(uint32_t light) const { return table_.pmf(light); }
 
 private:
+    // All 32-bit words, which sample_direct's lanes gather field by field.
     struct Entry {
-        enum class Kind { triangle, punctual } kind;
+        enum class Kind : int32_t { triangle, punctual } kind;
         uint32_t index;  // triangle id or index into Scene::lights
         float power;
         float area = 0.0f;   // triangles: kept so that sampling never recomputes them
         vec3 normal{0.0f};
-        uvec3 corners{0u};   // triangles: the vertex indices, and the material's emission (one load
-        vec3 emission{0.0f}; // per lane where sample_direct gathers them)
-        bool double_sided = false;
+        uvec3 corners{0u};   // triangles: the vertex indices, and the material's emission
+        vec3 emission{0.0f};
+        int32_t one_sided = 0;  // -1 where the material is not double-sided: a lane mask
     };
     float spot_power_factor(const PunctualLight& light) const;  // integral of the profile over the sphere
     // Uniform points on W triangles (their vertex indices `corner`), lane by lane.
@@ -101,23 +105,22 @@ LightSampler::DirectLanes<W> LightSampler::sample_direct(const Vec3Lanes<W>& x, 
     using V = Vec3Lanes<W>;
     DirectLanes<W> s{};
     if (table_.empty()) return s;
-    typename L::I index, punctual{}, corner[3]{};
-    typename L::F pmf, area = L::splat(1.0f);
-    table_.sample<W>(on ? u_select : typename L::F{}, index, pmf);
-    V ny, emission;
-    typename L::I one_sided{};
-    L::for_each(on, [&](int k) {
-        const Entry& e = entries_[uint32_t(index[k])];
-        if (e.kind == Entry::Kind::punctual) {
-            punctual[k] = -1;
-            return;
-        }
-        corner[0][k] = int32_t(e.corners.x), corner[1][k] = int32_t(e.corners.y), corner[2][k] = int32_t(e.corners.z);
-        area[k] = e.area;
-        ny.set_lane(k, e.normal);
-        emission.set_lane(k, e.emission);
-        one_sided[k] = e.double_sided ? 0 : -1;
-    });
+    using I = typename L::I;
+    I index;
+    typename L::F pmf;
+    table_.sample<W>(on ? u_select : typename L::F{}, index, pmf);  // lanes off draw entry 0, unused
+    // The chosen entries' fields (a punctual entry's triangle fields are zeros, unused).
+    static_assert(std::is_standard_layout_v<Entry>);
+    const Entry* e = entries_.data();
+    auto word = [&](size_t offset) { return L::gather_field(e, offset, index); };
+    auto vector = [&](size_t offset) { return V{word(offset), word(offset + 4), word(offset + 8)}; };
+    const I punctual = on & (std::bit_cast<I>(word(offsetof(Entry, kind))) == int32_t(Entry::Kind::punctual));
+    const I corner[3] = {std::bit_cast<I>(word(offsetof(Entry, corners))),
+                         std::bit_cast<I>(word(offsetof(Entry, corners) + 4)),
+                         std::bit_cast<I>(word(offsetof(Entry, corners) + 8))};
+    const typename L::F area = punctual ? L::splat(1.0f) : word(offsetof(Entry, area));
+    const V ny = vector(offsetof(Entry, normal)), emission = vector(offsetof(Entry, emission));
+    const I one_sided = std::bit_cast<I>(word(offsetof(Entry, one_sided)));
     // An area light: a point y on the triangle, seen from x under solid-angle density
     // pmf / area * d^2 / |cos_light|.
     const V y = points_on_triangles<W>(corner, u0, u1);
