@@ -37,7 +37,9 @@ TEST(Lanes, RngLanesDrawWhatEachRngDraws) {
         const L::I m = L::from_bits(masks.next_u32());  // a random set of lanes draws
         const L::F u = lanes.uniform(m);
         for (int k = 0; k < kPacketLanes; ++k) {
-            if (m[k]) ASSERT_EQ(std::bit_cast<uint32_t>(alone[k].uniform()), std::bit_cast<uint32_t>(u[k])) << k;
+            if (m[k]) {
+                ASSERT_EQ(std::bit_cast<uint32_t>(alone[k].uniform()), std::bit_cast<uint32_t>(u[k])) << k;
+            }
         }
     }
     for (int k = 0; k < kPacketLanes; ++k) {

@@ -111,6 +111,25 @@ template <int W>
 void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const {
     using L = Lanes<W>;
     Packet<W> p;
+    // The camera rays first, W at a time in path order: a pixel's samples start together and point
+    // alike, which Embree's packet traversal exploits as it cannot in the mixed packets below.
+    struct FirstSegmentHit {
+        int32_t triangle;
+        float u, v;
+    };
+    std::vector<FirstSegmentHit> camera_hits(W > 1 ? n : 0);
+    if constexpr (W > 1)
+        for (size_t first = 0; first < n; first += W) {
+            const int count = int(std::min<size_t>(W, n - first));
+            Vec3Lanes<W> origin, direction;
+            for (int k = 0; k < count; ++k) {
+                origin.set_lane(k, paths[first + k].ray.origin);
+                direction.set_lane(k, paths[first + k].ray.direction);
+            }
+            const typename Bvh::HitLanes<W> hit =
+                bvh_.intersect_lanes<W>(origin, direction, L::splat(kInfinity), (1u << count) - 1u, true);
+            for (int k = 0; k < count; ++k) camera_hits[first + k] = {hit.triangle[k], hit.u[k], hit.v[k]};
+        }
     size_t next = 0;    // the next path to start
     uint32_t live = 0;  // the lanes whose paths are under way
     while (true) {
@@ -123,14 +142,19 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
             live |= idle & -idle;
         }
         if (!live) break;
-        // The segments go as one packet: coherent camera rays (a pixel's samples), then a mix of
-        // scattered bounces and new paths' camera rays, which a 16-wide traversal still traces
-        // faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
+        // The other segments go as one packet: scattered bounces, which a 16-wide traversal still
+        // traces faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
         // cathedral the same).
         typename Bvh::HitLanes<W> hits;
         if constexpr (W > 1) {
-            const bool cameras_only = (live & ~L::bits(p.depth == 1)) == 0;
-            hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live, cameras_only);
+            const uint32_t starting = live & L::bits(p.depth == 1);
+            if (live & ~starting)
+                hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live & ~starting, false);
+            for (uint32_t m = starting; m; m &= m - 1) {
+                const int k = std::countr_zero(m);
+                const FirstSegmentHit& hit = camera_hits[size_t(p.path[k] - paths)];
+                hits.triangle[k] = hit.triangle, hits.u[k] = hit.u, hits.v[k] = hit.v;
+            }
         } else {
             const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
             hits = {typename L::I{hit ? int32_t(hit.triangle) : -1}, typename L::F{hit.t}, typename L::F{hit.u},
