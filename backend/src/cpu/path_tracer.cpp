@@ -112,7 +112,8 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
     using L = Lanes<W>;
     Packet<W> p;
     // The camera rays first, W at a time in path order: a pixel's samples start together and point
-    // alike, which Embree's packet traversal exploits as it cannot in the mixed packets below.
+    // alike, which Embree's packet traversal exploits as it cannot in the mixed packets below
+    // (measured on cornell-box: 7% faster in all than camera rays among the bounces).
     struct FirstSegmentHit {
         int32_t triangle;
         float u, v;
@@ -145,7 +146,7 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
         // The other segments go as one packet: scattered bounces, which a 16-wide traversal still
         // traces faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
         // cathedral the same).
-        typename Bvh::HitLanes<W> hits;
+        typename Bvh::HitLanes<W> hits{L::splat(-1), L::splat(kInfinity), {}, {}};
         if constexpr (W > 1) {
             const uint32_t starting = live & L::bits(p.depth == 1);
             if (live & ~starting)
