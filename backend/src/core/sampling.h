@@ -35,8 +35,9 @@ void sample_disk_concentric(typename Lanes<W>::F ux, typename Lanes<W>::F uy, ty
 vec2 sample_disk_concentric(vec2 u);
 
 // Cosine-weighted hemisphere around +z, lane by lane; pdf = cos(theta) / pi. Malley's method: a
-// uniform point on the disc lifted to the hemisphere has density cos/pi. The concentric map's radius is max(|2u - 1|), so z = sqrt((1 - r)(1 + r)) is exact to rounding
-// at grazing angles, where 1 - |d|^2 would round to 0 and give a useless direction in the plane.
+// uniform point on the disc lifted to the hemisphere has density cos/pi. The concentric map's
+// radius is max(|2u - 1|), so z = sqrt((1 - r)(1 + r)) is exact to rounding at grazing angles,
+// where 1 - |d|^2 would round to 0 and give a useless direction in the plane.
 template <int W>
 Vec3Lanes<W> sample_cosine_hemisphere(typename Lanes<W>::F ux, typename Lanes<W>::F uy) {
     using L = Lanes<W>;

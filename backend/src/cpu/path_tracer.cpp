@@ -114,11 +114,7 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
     // The camera rays first, W at a time in path order: a pixel's samples start together and point
     // alike, which Embree's packet traversal exploits as it cannot in the mixed packets below
     // (measured on cornell-box: 7% faster in all than camera rays among the bounces).
-    struct FirstSegmentHit {
-        int32_t triangle;
-        float u, v;
-    };
-    std::vector<FirstSegmentHit> camera_hits(W > 1 ? n : 0);
+    std::vector<Hit> camera_hits(W > 1 ? n : 0);
     if constexpr (W > 1)
         for (size_t first = 0; first < n; first += W) {
             const int count = int(std::min<size_t>(W, n - first));
@@ -129,7 +125,8 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
             }
             const typename Bvh::HitLanes<W> hit =
                 bvh_.intersect_lanes<W>(origin, direction, L::splat(kInfinity), (1u << count) - 1u, true);
-            for (int k = 0; k < count; ++k) camera_hits[first + k] = {hit.triangle[k], hit.u[k], hit.v[k]};
+            for (int k = 0; k < count; ++k)
+                camera_hits[first + k] = {uint32_t(hit.triangle[k]), hit.t[k], hit.u[k], hit.v[k]};
         }
     size_t next = 0;    // the next path to start
     uint32_t live = 0;  // the lanes whose paths are under way
@@ -153,8 +150,9 @@ void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const 
                 hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live & ~starting, false);
             for (uint32_t m = starting; m; m &= m - 1) {
                 const int k = std::countr_zero(m);
-                const FirstSegmentHit& hit = camera_hits[size_t(p.path[k] - paths)];
-                hits.triangle[k] = hit.triangle, hits.u[k] = hit.u, hits.v[k] = hit.v;
+                const Hit& hit = camera_hits[size_t(p.path[k] - paths)];
+                hits.triangle[k] = hit ? int32_t(hit.triangle) : -1;
+                hits.t[k] = hit.t, hits.u[k] = hit.u, hits.v[k] = hit.v;
             }
         } else {
             const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
@@ -222,8 +220,9 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
     // The surface point: its exact position from the barycentrics, its normals.
     static_assert(sizeof(uvec3) == 3 * sizeof(uint32_t));
     const uint32_t* corners = &mesh.triangles.data()->x;
-    const I corner[3] = {L::gather_int(corners, triangle * 3), L::gather_int(corners + 1, triangle * 3),
-                         L::gather_int(corners + 2, triangle * 3)};
+    const I first_corner = triangle * 3;
+    const I corner[3] = {L::gather_int(corners, first_corner), L::gather_int(corners + 1, first_corner),
+                         L::gather_int(corners + 2, first_corner)};
     const V p0 = V::gather(mesh.positions.data(), corner[0]);
     const V p1 = V::gather(mesh.positions.data(), corner[1]);
     const V p2 = V::gather(mesh.positions.data(), corner[2]);
@@ -243,8 +242,7 @@ typename Lanes<W>::I PathTracer::shade(Packet<W>& p, const typename Bvh::HitLane
         sp.position = position.lane(k);
         sp.geometric_normal = gn.lane(k);
         sp.shading_normal = shading_normal.lane(k);
-        const uvec3 t = mesh.triangles[uint32_t(triangle[k])];
-        sp.uv = w[k] * mesh.uvs[t.x] + u[k] * mesh.uvs[t.y] + v[k] * mesh.uvs[t.z];
+        sp.uv = w[k] * mesh.uvs[corner[0][k]] + u[k] * mesh.uvs[corner[1][k]] + v[k] * mesh.uvs[corner[2][k]];
         sp.triangle = uint32_t(triangle[k]);
         sp.material = uint32_t(material[k]);
         return sp;

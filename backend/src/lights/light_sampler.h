@@ -113,14 +113,14 @@ LightSampler::DirectLanes<W> LightSampler::sample_direct(const Vec3Lanes<W>& x, 
     static_assert(std::is_standard_layout_v<Entry>);
     const Entry* e = entries_.data();
     auto word = [&](size_t offset) { return L::gather_field(e, offset, index); };
+    auto int_word = [&](size_t offset) { return std::bit_cast<I>(word(offset)); };
     auto vector = [&](size_t offset) { return V{word(offset), word(offset + 4), word(offset + 8)}; };
-    const I punctual = on & (std::bit_cast<I>(word(offsetof(Entry, kind))) == int32_t(Entry::Kind::punctual));
-    const I corner[3] = {std::bit_cast<I>(word(offsetof(Entry, corners))),
-                         std::bit_cast<I>(word(offsetof(Entry, corners) + 4)),
-                         std::bit_cast<I>(word(offsetof(Entry, corners) + 8))};
+    const I punctual = on & (int_word(offsetof(Entry, kind)) == int32_t(Entry::Kind::punctual));
+    const I corner[3] = {int_word(offsetof(Entry, corners)), int_word(offsetof(Entry, corners) + 4),
+                         int_word(offsetof(Entry, corners) + 8)};
     const typename L::F area = punctual ? L::splat(1.0f) : word(offsetof(Entry, area));
     const V ny = vector(offsetof(Entry, normal)), emission = vector(offsetof(Entry, emission));
-    const I one_sided = std::bit_cast<I>(word(offsetof(Entry, one_sided)));
+    const I one_sided = int_word(offsetof(Entry, one_sided));
     // An area light: a point y on the triangle, seen from x under solid-angle density
     // pmf / area * d^2 / |cos_light|.
     const V y = points_on_triangles<W>(corner, u0, u1);
