@@ -52,22 +52,42 @@ PathTracer::PathTracer(const Scene& scene, const Bvh& bvh, const LightSampler& l
     }
 }
 
+// A path between two of its segments, outside the lanes.
+struct PathTracer::PathState {
+    int32_t depth = 1;  // the number of the segment to trace next: 1 is the camera ray
+    vec3 origin, direction;  // that segment
+    vec3 beta{1.0f};
+    float prev_pdf = 0.0f;     // solid-angle pdf of the BSDF sample that made the segment
+    bool prev_delta = true;    // the camera ray, or a mirror bounce: no light sample competes
+    bool direct_done = false;  // direct_only: the non-specular vertex has been lit
+    bool first_light = false;  // its first light sample is still to come
+    vec3 prev_position;
+
+    static PathState at_camera(const PathSample& sample) {
+        PathState s;
+        s.origin = s.prev_position = sample.ray.origin;
+        s.direction = sample.ray.direction;
+        s.first_light = sample.first_light != nullptr;
+        return s;
+    }
+};
+
 // W paths between two of their segments, one per lane.
 template <int W>
 struct PathTracer::Packet {
     using L = Lanes<W>;
     using V = Vec3Lanes<W>;
     PathSample* path[W];  // each lane's path while it is live
-    RngLanes<W> rng;      // the paths' generators, written back to them as they end
+    RngLanes<W> rng;      // the paths' generators, written back to them as they leave
     uint32_t first_light = 0;  // the paths whose first light sample is still to come
     uint32_t tracing = 0;      // the paths that record their segments
     uint32_t first_hits = 0;   // the paths that report their first hit
-    typename L::I depth{};     // the number of the segment to trace next: 1 is the camera ray
-    V origin, direction;       // that segment
+    typename L::I depth{};     // as in PathState, lane by lane
+    V origin, direction;
     V beta;
-    typename L::F prev_pdf{};   // solid-angle pdf of the BSDF sample that made the segment
-    typename L::I prev_delta{};  // the camera ray, or a mirror bounce: no light sample competes
-    typename L::I direct_done{};  // direct_only: the non-specular vertex has been lit
+    typename L::F prev_pdf{};
+    typename L::I prev_delta{};
+    typename L::I direct_done{};
     V prev_position;
     // The light connections of the vertices just shaded, traced together.
     V shadow_origin, shadow_direction;
@@ -75,23 +95,37 @@ struct PathTracer::Packet {
     V shadow_contribution;  // added where the shadow ray is free
     V shadow_end;           // the light point, for the path's trace
 
-    // Lane k takes `sample`, at its camera ray.
-    void start(int k, PathSample& sample) {
+    // Lane k takes path `sample` in `state`.
+    void put(int k, PathSample& sample, const PathState& state) {
         path[k] = &sample;
-        sample.radiance = vec3(0.0f);
         rng.load(k, sample.rng);
         const uint32_t bit = 1u << k;
-        first_light = sample.first_light ? first_light | bit : first_light & ~bit;
+        first_light = state.first_light ? first_light | bit : first_light & ~bit;
         tracing = sample.trace ? tracing | bit : tracing & ~bit;
         first_hits = sample.first_hit ? first_hits | bit : first_hits & ~bit;
-        depth[k] = 1;
-        origin.set_lane(k, sample.ray.origin);
-        direction.set_lane(k, sample.ray.direction);
-        beta.set_lane(k, vec3(1.0f));
-        prev_pdf[k] = 0.0f;
-        prev_delta[k] = -1;
-        direct_done[k] = 0;
-        prev_position.set_lane(k, sample.ray.origin);
+        depth[k] = state.depth;
+        origin.set_lane(k, state.origin);
+        direction.set_lane(k, state.direction);
+        beta.set_lane(k, state.beta);
+        prev_pdf[k] = state.prev_pdf;
+        prev_delta[k] = state.prev_delta ? -1 : 0;
+        direct_done[k] = state.direct_done ? -1 : 0;
+        prev_position.set_lane(k, state.prev_position);
+    }
+    // Lane k's path leaves the lanes, its generator written back; its state, to go on elsewhere.
+    PathState take(int k) {
+        rng.store(k, path[k]->rng);
+        PathState s;
+        s.depth = depth[k];
+        s.origin = origin.lane(k);
+        s.direction = direction.lane(k);
+        s.beta = beta.lane(k);
+        s.prev_pdf = prev_pdf[k];
+        s.prev_delta = prev_delta[k] != 0;
+        s.direct_done = direct_done[k] != 0;
+        s.first_light = first_light >> k & 1u;
+        s.prev_position = prev_position.lane(k);
+        return s;
     }
 };
 
@@ -109,88 +143,103 @@ void PathTracer::radiance(std::span<PathSample> paths, uint64_t& rays) const {
 
 template <int W>
 void PathTracer::trace_paths(PathSample* paths, size_t n, uint64_t& rays) const {
-    using L = Lanes<W>;
     Packet<W> p;
-    // The camera rays first, W at a time in path order: a pixel's samples start together and point
-    // alike, which Embree's packet traversal exploits as it cannot in the mixed packets below
-    // (measured on cornell-box: 7% faster in all than camera rays among the bounces).
-    std::vector<Hit> camera_hits(W > 1 ? n : 0);
-    if constexpr (W > 1)
-        for (size_t first = 0; first < n; first += W) {
-            const int count = int(std::min<size_t>(W, n - first));
-            Vec3Lanes<W> origin, direction;
-            for (int k = 0; k < count; ++k) {
-                origin.set_lane(k, paths[first + k].ray.origin);
-                direction.set_lane(k, paths[first + k].ray.direction);
+    if constexpr (W == 1) {  // one path at a time, each to its end
+        for (size_t i = 0; i < n; ++i) {
+            paths[i].radiance = vec3(0.0f);
+            p.put(0, paths[i], PathState::at_camera(paths[i]));
+            while (step(p, 1u, false, rays)) {
             }
-            const typename Bvh::HitLanes<W> hit =
-                bvh_.intersect_lanes<W>(origin, direction, L::splat(kInfinity), (1u << count) - 1u, true);
-            for (int k = 0; k < count; ++k)
-                camera_hits[first + k] = {uint32_t(hit.triangle[k]), hit.t[k], hit.u[k], hit.v[k]};
+            p.take(0);
         }
-    size_t next = 0;    // the next path to start
-    uint32_t live = 0;  // the lanes whose paths are under way
+        return;
+    }
+    // First the camera rays and their vertices, W paths at a time in path order: a pixel's
+    // samples start together and their rays point alike, so do their first light connections,
+    // which Embree's packet traversal exploits as it cannot in the mixed packets that follow
+    // (measured on cornell-box: the camera rays alone first, 7% faster in all; their light
+    // connections with them, another 5%).
+    struct Waiting {
+        size_t path;
+        PathState state;
+    };
+    std::vector<Waiting> going_on;
+    going_on.reserve(n);
+    for (size_t first = 0; first < n; first += W) {
+        const int count = int(std::min<size_t>(W, n - first));
+        for (int k = 0; k < count; ++k) {
+            paths[first + k].radiance = vec3(0.0f);
+            p.put(k, paths[first + k], PathState::at_camera(paths[first + k]));
+        }
+        const uint32_t live = (1u << count) - 1u;
+        const uint32_t on = step(p, live, true, rays);
+        for (uint32_t m = live; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            const PathState state = p.take(k);
+            if (on >> k & 1u) going_on.push_back({first + size_t(k), state});
+        }
+    }
+    // Then the rest of each path: a lane whose path ends takes the next one, so the lanes stay
+    // full until the paths run out, whatever depth each path ends at. (Measured on cornell-box:
+    // at 16 spp as fast as a pixel's samples in lock step to the end, whose rays stay coherent
+    // but whose lanes empty; at 4 spp 1.5x the speed of those paths traced one by one.)
+    size_t next = 0;
+    uint32_t live = 0;
     while (true) {
-        // A lane whose path has ended takes the next one: the lanes stay full until the paths run
-        // out, whatever depth each path ends at. (Measured on cornell-box: at 16 spp as fast as a
-        // pixel's samples in lock step, whose rays stay coherent but whose lanes empty; at 4 spp
-        // 1.5x the speed of those paths traced one by one.)
-        for (uint32_t idle = ~live & ((1u << W) - 1u); idle && next < n; idle &= idle - 1) {
-            p.start(std::countr_zero(idle), paths[next++]);
+        for (uint32_t idle = ~live & ((1u << W) - 1u); idle && next < going_on.size(); idle &= idle - 1) {
+            const Waiting& w = going_on[next++];
+            p.put(std::countr_zero(idle), paths[w.path], w.state);
             live |= idle & -idle;
         }
         if (!live) break;
-        // The other segments go as one packet: scattered bounces, which a 16-wide traversal still
-        // traces faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
-        // cathedral the same).
-        typename Bvh::HitLanes<W> hits{L::splat(-1), L::splat(kInfinity), {}, {}};
-        if constexpr (W > 1) {
-            const uint32_t starting = live & L::bits(p.depth == 1);
-            if (live & ~starting)
-                hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live & ~starting, false);
-            for (uint32_t m = starting; m; m &= m - 1) {
-                const int k = std::countr_zero(m);
-                const Hit& hit = camera_hits[size_t(p.path[k] - paths)];
-                hits.triangle[k] = hit ? int32_t(hit.triangle) : -1;
-                hits.t[k] = hit.t, hits.u[k] = hit.u, hits.v[k] = hit.v;
-            }
-        } else {
-            const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
-            hits = {typename L::I{hit ? int32_t(hit.triangle) : -1}, typename L::F{hit.t}, typename L::F{hit.u},
-                    typename L::F{hit.v}};
-        }
-        rays += std::popcount(live);
-        uint32_t connecting = 0;
-        const uint32_t going_on = L::bits(shade<W>(p, hits, L::from_bits(live), connecting));
-        if (connecting) {
-            // Light connections share their end (a small light) and go as packets at every depth.
-            uint32_t blocked = 0;
-            if constexpr (W > 1)
-                blocked = bvh_.occluded_lanes<W>(p.shadow_origin, p.shadow_direction, p.shadow_tmax, connecting);
-            else
-                blocked = bvh_.occluded(Ray{p.shadow_origin.lane(0), p.shadow_direction.lane(0), p.shadow_tmax[0]})
-                              ? 1u
-                              : 0u;
-            rays += std::popcount(connecting);
-            for (uint32_t m = connecting; m; m &= m - 1) {
-                const int k = std::countr_zero(m);
-                PathSample& path = *p.path[k];
-                const bool free = !(blocked & (m & -m));
-                const vec3 contribution = p.shadow_contribution.lane(k);
-                if (free) path.radiance += contribution;
-                if (path.trace)
-                    path.trace->segments.push_back({p.prev_position.lane(k), p.shadow_end.lane(k),
-                                                    free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
-                                                    free ? contribution : vec3(0.0f)});
-            }
-        }
-        for (uint32_t ended = live & ~going_on; ended; ended &= ended - 1) {
-            const int k = std::countr_zero(ended);
-            p.rng.store(k, p.path[k]->rng);
-        }
-        live = going_on;
-        p.depth += 1;
+        const uint32_t on = step(p, live, false, rays);
+        for (uint32_t ended = live & ~on; ended; ended &= ended - 1) p.take(std::countr_zero(ended));
+        live = on;
     }
+}
+
+// One segment of the paths in the lanes of `live`: traced, its vertex shaded, the vertex's light
+// connection traced. Returns the lanes whose paths go on.
+template <int W>
+uint32_t PathTracer::step(Packet<W>& p, uint32_t live, bool coherent, uint64_t& rays) const {
+    using L = Lanes<W>;
+    // The segments go as one packet, scattered bounces too, which a 16-wide traversal still
+    // traces faster than one by one (measured: cornell-box 9% faster in all, the 100k-triangle
+    // cathedral the same).
+    typename Bvh::HitLanes<W> hits;
+    if constexpr (W > 1) {
+        hits = bvh_.intersect_lanes<W>(p.origin, p.direction, L::splat(kInfinity), live, coherent);
+    } else {
+        const Hit hit = bvh_.intersect(Ray{p.origin.lane(0), p.direction.lane(0), kInfinity});
+        hits = {typename L::I{hit ? int32_t(hit.triangle) : -1}, typename L::F{hit.t}, typename L::F{hit.u},
+                typename L::F{hit.v}};
+    }
+    rays += std::popcount(live);
+    uint32_t connecting = 0;
+    const uint32_t on = L::bits(shade<W>(p, hits, L::from_bits(live), connecting));
+    if (connecting) {
+        // Light connections share their end (a small light) and go as packets at every depth.
+        uint32_t blocked = 0;
+        if constexpr (W > 1)
+            blocked = bvh_.occluded_lanes<W>(p.shadow_origin, p.shadow_direction, p.shadow_tmax, connecting);
+        else
+            blocked =
+                bvh_.occluded(Ray{p.shadow_origin.lane(0), p.shadow_direction.lane(0), p.shadow_tmax[0]}) ? 1u : 0u;
+        rays += std::popcount(connecting);
+        for (uint32_t m = connecting; m; m &= m - 1) {
+            const int k = std::countr_zero(m);
+            PathSample& path = *p.path[k];
+            const bool free = !(blocked & (m & -m));
+            const vec3 contribution = p.shadow_contribution.lane(k);
+            if (free) path.radiance += contribution;
+            if (path.trace)
+                path.trace->segments.push_back({p.prev_position.lane(k), p.shadow_end.lane(k),
+                                                free ? PathTrace::kLightConnection : PathTrace::kBlockedConnection,
+                                                free ? contribution : vec3(0.0f)});
+        }
+    }
+    p.depth += 1;
+    return on;
 }
 
 // The vertices that the segments of the paths in `on` reach: each one's emission with its MIS

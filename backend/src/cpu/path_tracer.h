@@ -72,11 +72,12 @@ public:
         vec3 radiance{0.0f};
     };
     // Any number of paths, kPacketLanes at a time in lock step, segment by segment: each path in a
-    // SIMD lane of the shading (core/lanes.h), and their rays reach Embree as packets. A lane whose
-    // path ends takes the next path in the span, so a pixel's samples start together (their camera
-    // rays and light connections coherent) and the lanes stay full. Each path draws from its own
-    // rng as it would alone, and gets the radiance, to the bit, that the single-path call above
-    // returns (the same code, one lane wide).
+    // SIMD lane of the shading (core/lanes.h), and their rays reach Embree as packets. The paths'
+    // first vertices go kPacketLanes consecutive paths at a time (a pixel's samples: their camera
+    // rays and light connections coherent); after that a lane whose path ends takes the next one
+    // still going, so the lanes stay full. Each path draws from its own rng as it would alone, and
+    // gets the radiance, to the bit, that the single-path call above returns (the same code, one
+    // lane wide).
     void radiance(std::span<PathSample> paths, uint64_t& rays) const;
 
     // Adds samples [first_sample, first_sample + count) of every pixel into `acc`, over tiles on
@@ -88,11 +89,14 @@ public:
                      std::vector<PathTrace>* traces, const std::atomic<bool>* cancel) const;
 
 private:
+    struct PathState;
     template <int W>
     struct Packet;
     // paths[0, n) in W lanes, segment by segment: one path at a time with W = 1.
     template <int W>
     void trace_paths(PathSample* paths, size_t n, uint64_t& rays) const;
+    template <int W>
+    uint32_t step(Packet<W>& packet, uint32_t live, bool coherent, uint64_t& rays) const;
     template <int W>
     typename Lanes<W>::I shade(Packet<W>& packet, const typename Bvh::HitLanes<W>& hit, typename Lanes<W>::I on,
                                uint32_t& connecting) const;
