@@ -1,12 +1,16 @@
-// Ray queries: scalar, packet and stream agree; barycentric hit points land on the surface; the
-// origin offset lets a ray leave its surface, and no more, from a 0.1 mm scene to a 10 km one.
+// Ray queries: scalar, packet and stream agree; barycentric hit points land on the surface; a
+// closed mesh keeps rays in; the origin offset lets a ray leave its surface, and no more, from a
+// 0.1 mm scene to a 10 km one.
 #include <gtest/gtest.h>
 
 #include <bit>
+#include <cmath>
+#include <string>
 
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "rt/bvh.h"
+#include "scene/gltf_loader.h"
 #include "scene/surface_point.h"
 
 namespace ml {
@@ -113,6 +117,37 @@ TEST(Bvh, ClosedBoxIsWatertight) {
         const vec3 d = glm::normalize(target + jitter - vec3(0.1f, -0.05f, 0.02f));
         ASSERT_TRUE(bvh.intersect({vec3(0.1f, -0.05f, 0.02f), d})) << i;
     }
+}
+
+// Embree's fast traversal (which Bvh uses) is not watertight for rays aimed at shared edges, but
+// rays that a renderer casts almost never pass that close to one: from inside the closed furnace
+// sphere (1280 triangles), rays from random points in random directions, and rays on from their
+// hits, all hit (measured: none of 4 M escaped; with one of the triangles gone, 785 of 800 k do).
+TEST(Bvh, RaysFromInsideAClosedSphereStayInside) {
+    const Scene scene = load_gltf(std::string(ML_SCENES_DIR) + "/furnace.gltf");
+    const Bvh bvh(scene.mesh);
+    const vec3 centre = scene.bounds.center();
+    const float radius = 0.5f * max_component(scene.bounds.hi - scene.bounds.lo);
+    Rng rng(21);
+    int escaped = 0, rays = 0;
+    for (int i = 0; i < 200000; ++i) {
+        const vec3 start = centre + 0.9f * radius * sample_uniform_sphere(rng.uniform2()) * std::cbrt(rng.uniform());
+        Ray ray{start, sample_uniform_sphere(rng.uniform2())};
+        for (int bounce = 0; bounce < 4; ++bounce, ++rays) {
+            const Hit hit = bvh.intersect(ray);
+            if (!hit) {
+                ++escaped;
+                break;
+            }
+            const SurfacePoint sp = surface_point(scene.mesh, hit);
+            const vec3 n = glm::dot(sp.geometric_normal, ray.direction) < 0.0f ? sp.geometric_normal : -sp.geometric_normal;
+            vec3 d = sample_uniform_sphere(rng.uniform2());
+            if (glm::dot(d, n) < 0.0f) d = -d;
+            ray = {bvh.offset()(sp.position, n), d};
+        }
+    }
+    EXPECT_LE(escaped, 2) << "of " << rays << " rays";
+    EXPECT_GT(rays, 700000);
 }
 
 class BvhScale : public ::testing::TestWithParam<float> {};

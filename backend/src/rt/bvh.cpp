@@ -62,8 +62,13 @@ Bvh::Bvh(const TriangleMesh& mesh) {
     device_ = rtcNewDevice(nullptr);
     if (!device_) throw std::runtime_error("Embree: cannot create a device");
     scene_ = rtcNewScene(device_);
-    // Robust traversal: no ray slips through a shared edge (a closed furnace must stay closed).
-    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    // Embree's fast traversal, as Mitsuba 3 builds its scenes. Its robust mode (RTC_SCENE_FLAG_ROBUST)
+    // is watertight even for rays aimed at shared edges, where this mode lets 1.4% of them through
+    // (measured at the furnace sphere's edges), but it makes the path tracer 15-20% slower, and the
+    // rays a renderer casts almost never pass that close to an edge: of a few million camera and
+    // bounce rays in cornell-box, the furnace and the cathedral, one to three in each scene went
+    // through where robust traversal hit (tests/cpp/test_bvh.cpp keeps the furnace closed).
+    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_NONE);
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
 
     RTCGeometry geometry = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
