@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -78,13 +79,22 @@ def effective_params(params: list[dict[str, Any]], caps: dict[str, float]) -> li
     return out
 
 
+def _power_of_two(value: int) -> int:
+    if value < 1 or value & (value - 1):
+        raise ValueError(f"must be a power of two, got {value}")
+    return value
+
+
 def _annotation(spec: dict[str, Any]) -> Any:
     kind = spec["type"]
     low, high = _bound(spec.get("min")), _bound(spec.get("max"))
     help_text = spec.get("help", "")
     if kind == "integer":
-        return Annotated[StrictInt, Field(ge=None if low is None else int(low), le=None if high is None else int(high),
-                                          description=help_text)]
+        field = Field(ge=None if low is None else int(low), le=None if high is None else int(high),
+                      multiple_of=2 if spec.get("values") == "even" else None, description=help_text)
+        if spec.get("values") == "powers_of_two":  # no JSON Schema keyword says it: the validator does
+            return Annotated[StrictInt, field, AfterValidator(_power_of_two)]
+        return Annotated[StrictInt, field]
     if kind == "number":
         # NaN and infinities are refused everywhere (strict JSON), even where the range is unbounded.
         return Annotated[float, Field(strict=True, allow_inf_nan=False, ge=low, le=high, description=help_text)]

@@ -90,9 +90,9 @@ def turned(camera: dict[str, Any], degrees: float) -> dict[str, Any]:
 
 
 def neighbours(spec: dict[str, Any], value: Any) -> list[Any]:
-    """Values next to `value` within the schema's range, nearest first: a slider's next stop. The schema
-    does not say every constraint (shadow_map_res is even, a power of two for ism): the render tries
-    them in turn until the server accepts one."""
+    """Values next to `value` within the schema's range and of its values (shadow_map_res: even, a power
+    of two for ism), nearest first: a slider's next stop. The render tries them in turn until the server
+    accepts one."""
     kind = spec["type"]
     if kind == "boolean":
         return [not value]
@@ -107,7 +107,9 @@ def neighbours(spec: dict[str, Any], value: Any) -> list[Any]:
     else:
         step = abs(value) * 0.1 or 0.1
         candidates = [value + step, value - step]
-    return [c for c in dict.fromkeys(candidates) if lo <= c <= hi and c != value]
+    takes = {"even": lambda c: c % 2 == 0, "powers_of_two": lambda c: c >= 1 and c & (c - 1) == 0}
+    ok = takes.get(spec.get("values"), lambda c: True)
+    return [c for c in dict.fromkeys(candidates) if lo <= c <= hi and c != value and ok(c)]
 
 
 def control_candidates(step: dict[str, Any], schema: dict[str, dict[str, Any]],

@@ -70,6 +70,27 @@ def test_bad_parameters_name_the_field(cornell: ml.Session, params: dict, field:
     assert field in str(error.value)
 
 
+@pytest.mark.parametrize("method, value, values, message", [
+    ("ir-gl", 129, "even", "must be even, got 129"),
+    ("iir", 66, "even", None),
+    ("ism", 48, "powers_of_two", "must be a power of two, got 48"),
+    ("ism", 64, "powers_of_two", None),
+])
+def test_a_parameter_takes_only_the_integers_its_schema_says(cornell: ml.Session, method: str, value: int,
+                                                            values: str, message: str | None) -> None:
+    """A shadow map's texels across: even for ir-gl's and iir's (half faces), a power of two for
+    ism's (pull-push); the schema says so (the web slider steps through those only) and validation
+    refuses the rest by name, before any work."""
+    spec = next(p for m in ml.methods() if m["name"] == method for p in m["params"] if p["name"] == "shadow_map_res")
+    assert spec["values"] == values
+    if message is None:
+        ml.Session(str(SCENES / "cornell-box.gltf")).interactive(method, width=4, height=4, shadow_map_res=value)
+        return
+    with pytest.raises(ml.ParameterError, match=message) as error:
+        cornell.render(method, width=4, height=4, shadow_map_res=value)
+    assert error.value.field == "shadow_map_res"
+
+
 def test_unknown_method_lists_the_known_ones(cornell: ml.Session) -> None:
     with pytest.raises(ml.UnknownMethodError, match="known: pt"):
         cornell.render("magic")

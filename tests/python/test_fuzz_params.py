@@ -201,6 +201,11 @@ def value_strategy(spec: dict[str, Any]) -> st.SearchStrategy[Any]:
     default = min(max(float(spec["default"]), lo), hi)
     if kind == "integer":
         lo_i, hi_i = int(lo), int(hi)
+        if spec.get("values") == "powers_of_two":  # the only integers of the range it takes
+            return st.sampled_from([1 << k for k in range(63) if lo_i <= 1 << k <= hi_i])
+        if spec.get("values") == "even":
+            return value_strategy({**spec, "values": None, "min": -(-lo_i // 2), "max": hi_i // 2,
+                                   "default": int(default) // 2}).map(lambda half: 2 * half)
         edges = sorted({lo_i, min(lo_i + 1, hi_i), int(default), hi_i})
         return st.sampled_from(edges) | st.integers(lo_i, hi_i)
     edges = sorted({lo, just_above(lo), default, hi})

@@ -66,3 +66,46 @@ def test_errors_name_the_field_before_any_preview() -> None:
     session = ml.Session(str(SCENES / "cornell-box.gltf"))
     with pytest.raises(ml.ParameterError, match="vpls"):
         session.interactive("ir-gl", **SIZE, vpls=-1)
+
+
+def test_a_preview_gathers_the_vpls_whose_maps_it_can_afford() -> None:
+    """A new shadow_map (or shadow_map_res, or more vpls) costs maps whatever the preview's pixels:
+    ir-gl's preview gathers the first VPLs, those whose maps it can render at once, as a render with
+    that many `vpls` does; the full frame reuses their maps and is the image it always was."""
+    scene = str(SCENES / "cornell-box.gltf")
+    params = dict(**SIZE, vpls=256, shadow_map="hemicube", shadow_map_res=128)
+    session = ml.Session(scene)
+    preview, final = frames(session, "ir-gl", **params)
+    some = preview.stats["preview"]["vpls"]
+    assert 1 <= some <= 256
+    if preview.stats["gl"]["software"]:  # 1280 renders of 128^2 texels: far past a preview's share on llvmpipe
+        assert some < 256
+    # the preview is a render of the first `some` VPLs at its own size, and its maps are the full frame's
+    small = ml.Session(scene).render("ir-gl", **{**params, "width": 96, "height": 80, "vpls": some})
+    np.testing.assert_array_equal(preview.image[::2, ::2], small.image)
+    maps = final.stats["stages"]["shadow_maps"]
+    assert maps["maps_reused"] == small.stats["stages"]["shadow_maps"]["maps"] and maps["maps_rendered"] > 0
+    np.testing.assert_array_equal(final.image, ml.Session(scene).render("ir-gl", **params).image)
+    # every map kept (a camera nudge, the same setting again): the preview gathers every VPL
+    again, _ = frames(session, "ir-gl", **{**params, "width": 194})
+    assert again.stats["preview"]["vpls"] == 256
+    assert again.stats["stages"]["shadow_maps"]["status"] == "reused"
+
+
+def test_an_ism_preview_splats_the_first_vpls_within_its_share() -> None:
+    """ism's maps are one stage of every VPL: its preview splats the first VPLs' maps within a
+    preview's share (always: a camera move reuses them), and the full frame is the image it was."""
+    scene = str(SCENES / "cornell-box.gltf")
+    params = dict(**SIZE, vpls=1024, shadow_map_res=16, ism_points=4096)
+    session = ml.Session(scene)
+    preview, final = frames(session, "ism", **params)
+    some = preview.stats["preview"]["vpls"]
+    assert 1 <= some <= 1024
+    if preview.stats["gl"]["software"]:  # 4M points: several times a preview's share on llvmpipe
+        assert some < 1024
+    small = ml.Session(scene).render("ism", **{**params, "width": 96, "height": 80, "vpls": some})
+    np.testing.assert_array_equal(preview.image[::2, ::2], small.image)
+    np.testing.assert_array_equal(final.image, ml.Session(scene).render("ism", **params).image)
+    nudged, _ = frames(session, "ism", **{**params, "width": 194})
+    assert nudged.stats["preview"]["vpls"] == some
+    assert nudged.stats["stages"]["shadow_maps"]["status"] == "reused"

@@ -13,6 +13,8 @@ export interface ParamSpec {
   min?: number | string | null;
   max?: number | string | null;
   choices?: string[];
+  /** an integer's values of its range, where not all (a shadow map's texels across) */
+  values?: "even" | "powers_of_two";
   help?: string;
 }
 
@@ -85,8 +87,9 @@ export interface FrameStats {
   height?: number;
   frame_index?: number;
   time_s?: number;
-  /** set on an interactive render's reduced-resolution first frame: its own size */
-  preview?: { width: number; height: number; divisor: number };
+  /** set on an interactive render's reduced-resolution first frame: its own size, and (vpls) how many
+   * of the full frame's VPLs (full_vpls) it gathered, fewer where it could not afford their maps */
+  preview?: { width: number; height: number; divisor: number; vpls?: number; full_vpls?: number };
   spp?: number;
   stages?: Record<string, StageStats>;
   /** the GL methods': the device that rendered them (software: a rasteriser on the CPU, e.g. llvmpipe) */

@@ -95,6 +95,12 @@ Method ir_gl_method() {
              "interleaved sampling and the geometry-aware filter",
              "shadow maps", ir_gl_schema(), ir_gl_buffers(), [](RenderJob& job) { return std::make_unique<IrGlStream>(job); }};
     m.previews = true;  // its only frame is costly: an interactive stream previews it
+    // A new shadow_map, shadow_map_res or more vpls costs maps, whatever the preview's pixels: its
+    // preview gathers the VPLs whose maps it can afford, and the full frame reuses those maps.
+    m.preview_vpls = [](RenderJob& job) {
+        const Staged<Bvh> bvh = bvh_stage(job);
+        return preview_vpl_count(job, bvh, vpl_stage(job, bvh, light_stage(job), material_stage(job)));
+    };
     return m;
 }
 

@@ -6,6 +6,7 @@
 //                                                                                       or classic paraboloid maps) ─┐
 //   gbuffer (rasterised first hits) ─────────────────────────────────────────────────────────────── gather ─ filter ─┤
 //   direct (next-event estimation at the gbuffer's receivers, ray-traced: the paper's classic shadow map, exact) ──┴─ compose
+#include <algorithm>
 #include <cmath>
 
 #include "gl/ism.h"
@@ -50,6 +51,13 @@ VplSet vpls_from_rsm(const gl::ReflectiveShadowMap& rsm, const Bvh& bvh, uint32_
             set.vpls.push_back(v);
         }
     return set;
+}
+
+// About what a VPL's imperfect map of `points` points costs: on llvmpipe, 2 cores, some 50 ns a point
+// (its share of the pool and its splat: 1024 VPLs of 8192 points took 150-200 ms), a GPU tens of
+// times less.
+double splat_ms(double points) {
+    return 5e-5 * points / (gl_device().info().software ? 1.0 : 30.0);
 }
 
 class IsmStream final : public SingleFrameStream {
@@ -224,7 +232,8 @@ Schema ism_schema() {
              "the VPLs: the shared VPL stage (light paths), or the texels of a reflective shadow map (the paper)")
         .integer("rsm_res", 256, 8, 4096, "vpl_source=rsm: the RSM's resolution")
         .boolean("imperfect", true, "imperfect shadow maps from points; false: classic paraboloid maps of the same VPLs")
-        .integer("shadow_map_res", 32, 2, 1024, "texels across one VPL's depth map (a power of two for pull-push)")
+        .integer("shadow_map_res", 32, 2, 1024, "texels across one VPL's depth map (a power of two for pull-push)",
+                 IntegerValues::powers_of_two)
         .integer("ism_points", 8192, 0, 65536,
                  "points splatted per VPL (the paper: about 8k), at most 2^24 in all (stats: points_per_vpl)")
         .boolean("pull_push", true, "fill the holes between the points by pull-push, per tile")
@@ -257,6 +266,16 @@ Method ism_method() {
              "a deferred gather with interleaved sampling",
              "point depth maps", ism_schema(), ism_buffers(), [](RenderJob& job) { return std::make_unique<IsmStream>(job); }};
     m.previews = true;  // its only frame is costly: an interactive stream previews it
+    // Its maps cost by the VPL, whatever the preview's pixels. They are one stage of every VPL, not
+    // kept per VPL as ir-gl's: the preview splats the first VPLs' maps within a preview's share, always
+    // (a camera move then reuses the preview's maps as it reuses the full frame's).
+    m.preview_vpls = [](RenderJob& job) {
+        const Params& p = job.params;
+        const long long all = p.integer("vpls");
+        const double ms = p.boolean("imperfect") ? splat_ms(double(p.integer("ism_points")))
+                                                 : map_render_ms(*job.scene, p.int32("shadow_map_res"), false);
+        return std::clamp<long long>((long long)(kPreviewMapMs / std::max(ms, 1e-9)), 1, all);
+    };
     return m;
 }
 

@@ -26,7 +26,7 @@ Schema& add_shadow_map_params(Schema& s) {
         .boolean("paraboloid_tessellation", true,
                  "paraboloid maps: split each triangle until no piece spans more than a few texels of the map, so "
                  "large triangles land where they belong (false: drawn as they are, the projection's distortion)")
-        .integer("shadow_map_res", 128, 8, 2048, "texels across one shadow-map tile (even)")
+        .integer("shadow_map_res", 128, 8, 2048, "texels across one shadow-map tile (even)", IntegerValues::even)
         .number("shadow_bias", 0.005, 0.0, 1.0,
                 "depth bias relative to the distance, added to a slope term of one texel");
 }
@@ -184,6 +184,33 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
         log.bytes = m.atlas.bytes() + m.image->bytes();
         return m;
     });
+}
+
+double map_render_ms(const Scene& scene, int resolution, bool tessellated) {
+    const double ms = 0.06 + 2.6e-5 * double(scene.mesh.triangle_count()) + 1.0e-5 * double(resolution) * resolution;
+    return ms * (tessellated ? 4.5 : 1.0) / (gl_device().info().software ? 1.0 : 30.0);
+}
+
+long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls) {
+    const long long all = job.params.integer("vpls");
+    const std::vector<std::string> reads = shadow_map_reads(job.params);
+    if (job.stages.find<VplShadowMaps>("shadow_maps", reads, {bvh.key, vpls.key})) return all;
+    const std::string& projection = job.params.choice("shadow_map");
+    const bool tessellated = projection == "paraboloid" && job.params.boolean("paraboloid_tessellation");
+    const gl::VplCasters casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(projection));
+    const double one = map_render_ms(*job.scene, job.params.int32("shadow_map_res"), tessellated);
+    double ms = 0.0;
+    std::vector<uint8_t> seen(casters.casters.size(), 0);
+    for (size_t k = 0; k < vpls->vpls.size(); ++k) {  // a caster may serve several VPLs (a light's)
+        const int c = casters.vpl_map[k];
+        if (c < 0 || seen[size_t(c)]) continue;
+        seen[size_t(c)] = 1;
+        const gl::ShadowCaster& caster = casters.casters[size_t(c)];
+        if (job.stages.find<std::vector<float>>("shadow_map_tiles", reads, {bvh.key, caster_key(caster)})) continue;
+        ms += one * double(gl::faces_of(caster.projection).size());
+        if (ms > kPreviewMapMs) return std::max<long long>(1, std::min<long long>(all, (long long)k));
+    }
+    return all;
 }
 
 Staged<GBuffer> raster_gbuffer_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<MaterialTable>& materials) {

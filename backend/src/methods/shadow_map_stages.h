@@ -44,6 +44,22 @@ struct VplShadowMaps {
 // counts maps_rendered / maps_reused, and vpl_maps_* for the VPLs' (bounce >= 1) apart from the lights'.
 Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
 
+// A preview's share of GL time for the maps it lacks: it answers within ~150 ms (issue 23) with its
+// G-buffer, gather and transfer too.
+inline constexpr double kPreviewMapMs = 50.0;
+
+// About what one render into a map costs on the device (a model): a fixed part, the triangles (each
+// is set up for every render) and the texels. Measured on llvmpipe, 2 cores: a hemicube face of the
+// Cornell box (32 triangles) takes 0.22 ms at 128^2 texels and 0.73 ms at 256^2, one of the
+// cathedral (124k triangles) 3.4 ms at 128^2; a tessellated paraboloid some 4.5x. A GPU draws them
+// tens of times faster.
+double map_render_ms(const Scene& scene, int resolution, bool tessellated);
+
+// How many of the set's first VPLs a preview gathers (Method::preview_vpls): every one when their
+// maps are kept; otherwise those before the first whose maps, not kept, would cost more than a
+// preview's share of GL time (vpl_shadow_map_stage renders each, and keeps it for the full frame).
+long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
+
 // A w x h map of distances in GL order (row 0 at the bottom) as an image buffer of `kind`, row 0 at
 // the top, with "no surface" (FLT_MAX) shown as 0.
 Buffer distance_image(const std::vector<float>& gl_order, int w, int h, const char* kind, std::string help);

@@ -55,6 +55,10 @@ struct RenderJob {
     void throw_if_cancelled() const {
         ml::throw_if_cancelled(cancel.get());
     }
+    // The same render with other (validated) parameters, through the same cache and cancel flag.
+    std::unique_ptr<RenderJob> with(Params other) const {
+        return std::make_unique<RenderJob>(scene, std::move(other), stages.cache(), stages.scene_key(), progressive, cancel);
+    }
 };
 
 class FrameStream {
@@ -95,6 +99,11 @@ struct Method {
     // About how many pixels its preview has: fewer for a method whose pixels cost more (lightcuts'
     // cuts cost some 40 us a pixel, a GL gather's a fraction of that), so that either answers at once.
     long long preview_pixels = kPreviewPixels;
+    // How many VPLs its preview gathers, given the preview's job (all: its `vpls`), for a method whose
+    // cost grows with VPLs it has not met before (ir-gl: a map each). The preview then gathers the
+    // first ones, as a render with that many `vpls` does: the same VPLs, and what it makes for them
+    // (their maps) the full frame reuses.
+    std::function<long long(RenderJob& preview)> preview_vpls;
 };
 
 }  // namespace ml

@@ -45,7 +45,12 @@ json check_value(const ParamSpec& spec, const json& v) {
             const double d = v.is_number() && !v.is_boolean() ? v.get<double>() : NAN;
             if (!std::isfinite(d) || d != std::floor(d)) throw ParamError(spec.name, "must be an integer");
             check_range(spec, d);
-            return json(static_cast<long long>(d));
+            const long long i = static_cast<long long>(d);
+            if (spec.values == IntegerValues::even && i % 2 != 0)
+                throw ParamError(spec.name, "must be even, got " + std::to_string(i));
+            if (spec.values == IntegerValues::powers_of_two && (i < 1 || (i & (i - 1)) != 0))
+                throw ParamError(spec.name, "must be a power of two, got " + std::to_string(i));
+            return json(i);
         }
         case ParamType::number: {
             if (v.is_boolean() || !v.is_number()) throw ParamError(spec.name, "must be a number");
@@ -105,8 +110,9 @@ Schema& Schema::add(ParamSpec spec) {
     return *this;
 }
 
-Schema& Schema::integer(std::string name, long long def, long long min, long long max, std::string help) {
-    return add({std::move(name), ParamType::integer, def, double(min), double(max), {}, std::move(help)});
+Schema& Schema::integer(std::string name, long long def, long long min, long long max, std::string help,
+                        IntegerValues values) {
+    return add({std::move(name), ParamType::integer, def, double(min), double(max), {}, std::move(help), values});
 }
 Schema& Schema::number(std::string name, double def, double min, double max, std::string help) {
     return add({std::move(name), ParamType::number, def, min, max, {}, std::move(help)});
@@ -164,6 +170,8 @@ ordered_json Schema::to_json() const {
         if (s.min) p["min"] = std::isinf(*s.min) ? ordered_json("-inf") : ordered_json(*s.min);
         if (s.max) p["max"] = std::isinf(*s.max) ? ordered_json("inf") : ordered_json(*s.max);
         if (!s.choices.empty()) p["choices"] = s.choices;
+        if (s.values == IntegerValues::even) p["values"] = "even";
+        if (s.values == IntegerValues::powers_of_two) p["values"] = "powers_of_two";
         p["help"] = s.help;
         out.push_back(std::move(p));
     }

@@ -29,6 +29,10 @@ private:
 
 enum class ParamType { integer, number, boolean, choice, camera, pixel };
 
+// Which integers of its range a parameter takes: a shadow map's texels across are even (a hemicube's
+// side faces are half tiles), an imperfect one's a power of two (pull-push halves them level by level).
+enum class IntegerValues { all, even, powers_of_two };
+
 struct ParamSpec {
     std::string name;
     ParamType type;
@@ -36,13 +40,15 @@ struct ParamSpec {
     std::optional<double> min, max;
     std::vector<std::string> choices;
     std::string help;
+    IntegerValues values = IntegerValues::all;  // integers: which of the range
 };
 
 class Params;
 
 class Schema {
 public:
-    Schema& integer(std::string name, long long def, long long min, long long max, std::string help);
+    Schema& integer(std::string name, long long def, long long min, long long max, std::string help,
+                    IntegerValues values = IntegerValues::all);
     Schema& number(std::string name, double def, double min, double max, std::string help);
     Schema& boolean(std::string name, bool def, std::string help);
     Schema& choice(std::string name, std::string def, std::vector<std::string> choices, std::string help);

@@ -29,9 +29,17 @@ RenderStream::RenderStream(const Method& method, std::unique_ptr<RenderJob> job,
 }
 
 std::optional<Frame> RenderStream::render_preview() {
-    const std::unique_ptr<RenderJob> preview = std::move(preview_);
+    std::unique_ptr<RenderJob> preview = std::move(preview_);
     std::optional<Frame> last;
     try {
+        if (method_.preview_vpls) {
+            const long long all = preview->params.integer("vpls"), some = method_.preview_vpls(*preview);
+            if (some < all) {
+                json fewer = preview->params.values();
+                fewer["vpls"] = some;
+                preview = preview->with(method_.schema.validate(fewer));
+            }
+        }
         const auto frames = method_.start(*preview);
         while (auto frame = frames->next()) last = std::move(frame);
     } catch (const std::bad_alloc&) {
@@ -46,6 +54,10 @@ std::optional<Frame> RenderStream::render_preview() {
     frame.stats["params"] = job_->params.values();
     frame.stats["preview"] = {{"width", last->width}, {"height", last->height},
                               {"divisor", preview_size(job_->width(), job_->height(), method_.preview_pixels)->divisor}};
+    if (method_.preview_vpls) {  // how many of the full frame's VPLs it gathered
+        frame.stats["preview"]["vpls"] = preview->params.integer("vpls");
+        frame.stats["preview"]["full_vpls"] = job_->params.integer("vpls");
+    }
     return frame;
 }
 

@@ -114,6 +114,9 @@ public:
 
     // The byte budget the cache shares (a stage that keeps parts of its output apart sizes them by it).
     size_t cache_budget_bytes() const { return cache_.budget()->usage().max_bytes; }
+    // The cache and scene this walk keys by, for another render of the same session (a preview's).
+    StageCache& cache() const { return cache_; }
+    StageKey scene_key() const { return scene_key_; }
 
     const ordered_json& stats() const { return stats_; }
     // Hashes the scene, the producer's source file, the stage's name, the values of `reads` and the

@@ -14,7 +14,10 @@ export function sourceImage(source: Source, exposure: number): ImageData | Image
 /** The tag of a preview, where a panel shows one (sourceImage). */
 export function previewNote(source: Source): { text: string; kind: "preview" } | null {
   const p = source.preview?.stats.preview;
-  return p ? { text: `preview ${p.width}×${p.height}`, kind: "preview" } : null;
+  if (!p) return null;
+  // a preview that gathers fewer VPLs than the render (a new shadow-map setting: the maps it could afford)
+  const fewer = p.vpls !== undefined && p.full_vpls !== undefined && p.vpls < p.full_vpls ? `, ${p.vpls} of ${p.full_vpls} VPLs` : "";
+  return { text: `preview ${p.width}×${p.height}${fewer}`, kind: "preview" };
 }
 
 export function sourceNote(source: Source): { text: string; kind: "wait" | "info" | "error" } | null {

@@ -1,6 +1,7 @@
 // How a numeric parameter maps onto a slider: linear for short ranges, logarithmic where the range
 // spans orders of magnitude (VPLs 1…65536, samples 1…4096, a clamping constant). An integer slider
-// steps through distinct values only, so every arrow key press changes the value. A side that is
+// steps through distinct values only, so every arrow key press changes the value, and through those its
+// schema takes (a shadow map's texels: even, or powers of two). A side that is
 // unbounded, or absurdly far from the step's value (max_depth ≤ 100000), is brought near it.
 import { bound } from "../render/params";
 import type { ParamSpec } from "../types";
@@ -43,7 +44,16 @@ export function sliderScale(spec: ParamSpec, around: number): SliderScale {
     logarithmic ? (t <= 0 ? low : Math.exp(Math.log(logLow) + (Math.log(high) - Math.log(logLow)) * t)) : low + (high - low) * t;
   if (integer) {
     const values = new Set<number>();
-    for (let i = 0; i <= SLIDER_STEPS; i++) values.add(Math.round(position(i / SLIDER_STEPS)));
+    if (spec.values === "powers_of_two") {
+      for (let v = 1; v <= high; v *= 2) if (v >= low) values.add(v);
+    } else {
+      // even: each position's nearest even value inside the range
+      const take = spec.values === "even" ? (v: number) => 2 * Math.round(v / 2) : (v: number) => v;
+      for (let i = 0; i <= SLIDER_STEPS; i++) {
+        const v = take(Math.round(position(i / SLIDER_STEPS)));
+        if (v >= low && v <= high) values.add(v);
+      }
+    }
     return discrete([...values].sort((a, b) => a - b));
   }
   const round = (v: number): number => (v === 0 ? 0 : Number(v.toPrecision(3)));
