@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -42,7 +41,7 @@ from typing import Any
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python" / "server"))
-from server_helpers import tree_rss_bytes  # noqa: E402  (the server tests' walk of a process tree)
+from server_helpers import every_worker_ready, free_port, tree_rss_bytes, wait_until_serving  # noqa: E402  (the server tests')
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "out" / "bench"
@@ -55,12 +54,6 @@ MIB = 1 << 20
 # Measured on 2 busy cores: the zero-budget walk peaks 560 MiB a worker over the server at rest, the
 # 1.5 GiB one 585 MiB over rest + budget.
 OVERHEAD_PER_WORKER = 640 * MIB
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class Sampler(threading.Thread):
@@ -124,20 +117,8 @@ def start(budget_bytes: int, *, jobs: int, max_resolution: int, folder: Path, ex
                                     "--web", str(folder / "web")],
                                    cwd=str(folder), env=env, stdout=out, stderr=subprocess.STDOUT)
     server = Server(process, f"http://127.0.0.1:{port}", log, folder)
-    deadline = time.monotonic() + 120
-    while True:
-        if process.poll() is not None:
-            raise RuntimeError(f"the server exited: {log.read_text()[-3000:]}")
-        try:
-            pool = server.health()["pool"]
-            if pool["ready"] == pool["workers"]:  # every worker started and preloaded
-                return server
-        except httpx.HTTPError:
-            pass
-        if time.monotonic() > deadline:
-            server.stop()
-            raise RuntimeError("the server did not start in 120 s")
-        time.sleep(0.2)
+    wait_until_serving(process, server.url, log, timeout_s=120, ready=every_worker_ready)
+    return server
 
 
 @dataclass

@@ -29,7 +29,6 @@ import asyncio
 import json
 import os
 import platform
-import socket
 import statistics
 import subprocess
 import sys
@@ -44,6 +43,9 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "server"))
 from manylights_server.encoding import parse_ws_message  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "tests" / "python" / "server"))
+from server_helpers import every_worker_ready, free_port, wait_until_serving  # noqa: E402  (the server tests')
+
 PREFERRED = ["rsm", "ir-gl", "ism", "ir", "direct", "pt"]
 
 
@@ -53,12 +55,6 @@ def assignment(text: str) -> tuple[str, Any]:
         return key, json.loads(value)
     except json.JSONDecodeError:
         return key, value
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def start_server(jobs: int, size: int, log: Path, isolation: str | None = None) -> tuple[subprocess.Popen[bytes], str]:
@@ -73,20 +69,11 @@ def start_server(jobs: int, size: int, log: Path, isolation: str | None = None) 
                                 "--scenes", str(ROOT / "scenes"), "--lessons", str(ROOT / "lessons"),
                                 "--jobs", str(jobs)], cwd=str(ROOT), env=env, stdout=out, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        if process.poll() is not None:
-            raise SystemExit(f"the server exited:\n{log.read_text()[-3000:]}")
-        try:
-            health = httpx.get(f"{url}/api/health", timeout=2).json()
-            if health["pool"]["ready"] == health["pool"]["workers"]:  # preloads done
-                return process, url
-        except httpx.HTTPError:
-            pass
-        if time.monotonic() > deadline:
-            process.kill()
-            raise SystemExit("the server did not start in 60 s")
-        time.sleep(0.2)
+    try:
+        wait_until_serving(process, url, log, ready=every_worker_ready)  # preloads done
+    except RuntimeError as e:
+        raise SystemExit(str(e)) from None
+    return process, url
 
 
 class Refused(Exception):

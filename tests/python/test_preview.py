@@ -22,6 +22,7 @@ def frames(session: ml.Session, method: str, **params: object) -> list[ml.Frame]
     ("cornell-box.gltf", "ir-gl", dict(vpls=64, shadow_map_res=32)),
     ("cornell-box.gltf", "ism", dict(vpls=64, shadow_map_res=16, ism_points=2048)),
     ("cornell-spot.gltf", "iir", dict(vpls=32, new_vpls=4, frame=3, shadow_map_res=16)),
+    ("cornell-spot.gltf", "rsm", dict(vpls=64, shadow_map_res=64)),
 ])
 def test_preview_first_then_the_same_final_image(scene: str, method: str, params: dict) -> None:
     session = ml.Session(str(SCENES / scene))
@@ -59,7 +60,7 @@ def test_no_preview_where_it_would_not_help() -> None:
     assert len(frames(session, "ir-gl", width=128, height=128, vpls=16, shadow_map_res=16)) == 1  # small already
     assert not any("preview" in f.stats for f in frames(session, "direct", **SIZE))  # progressive: it refines
     assert len(list(session.progressive("ir-gl", **SIZE, vpls=16, shadow_map_res=16))) == 1  # not interactive
-    assert {m["name"] for m in ml.methods() if m["previews"]} >= {"ir-gl", "ism", "iir"}
+    assert {m["name"] for m in ml.methods() if m["previews"]} >= {"ir-gl", "ism", "iir", "rsm"}
 
 
 def test_errors_name_the_field_before_any_preview() -> None:

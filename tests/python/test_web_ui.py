@@ -12,17 +12,17 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-import httpx
 import pytest
 
 import manylights as ml
+
+from server.server_helpers import free_port, wait_until_serving
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB_DIST = ROOT / "web" / "dist"
@@ -32,12 +32,6 @@ SCREENSHOTS = ROOT / "out" / "web-screenshots"
 SIZE = 64  # the server's largest width and height: every step renders at most 64 x 64
 
 pytestmark = pytest.mark.timeout(600)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def missing_prerequisite() -> str | None:
@@ -75,14 +69,10 @@ def write_benchmark(folder: Path) -> None:
     (report / "summary.json").write_text(json.dumps({"scene": "cornell-box", "size": SIZE}))
 
 
-@pytest.fixture(scope="module")
-def web_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    reason = missing_prerequisite()
-    if reason:
-        pytest.skip(reason)
-    tmp = tmp_path_factory.mktemp("web")
-    write_reference(tmp / "reference")
-    write_benchmark(tmp / "bench")
+@contextmanager
+def serving(tmp: Path, limits: dict[str, str]) -> Iterator[str]:
+    """A real server of the built UI and the real lessons on 127.0.0.1, with `limits` (its
+    MANYLIGHTS_SERVER_* settings); its URL."""
     port = free_port()
     env = {
         **os.environ,
@@ -93,28 +83,16 @@ def web_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         "MANYLIGHTS_SERVER_UPLOADS_DIR": str(tmp / "uploads"),
         "MANYLIGHTS_SERVER_REFERENCE_DIR": str(tmp / "reference"),
         "MANYLIGHTS_SERVER_BENCH_DIR": str(tmp / "bench"),
-        "MANYLIGHTS_SERVER_MAX_RESOLUTION": str(SIZE),
-        "MANYLIGHTS_SERVER_MAX_SPP": "16",
-        "MANYLIGHTS_SERVER_MAX_VPLS": "128",
-        "MANYLIGHTS_SERVER_MAX_RENDER_S": "15",
         "MANYLIGHTS_SERVER_MAX_JOBS": "2",
         "MANYLIGHTS_SERVER_MAX_WS_CLIENTS": "64",
         "MANYLIGHTS_SERVER_LOG_LEVEL": "warning",
+        **{f"MANYLIGHTS_SERVER_{k}": v for k, v in limits.items()},
     }
     process = subprocess.Popen([sys.executable, "-m", "manylights_server", "--host", "127.0.0.1", "--port", str(port)],
                                cwd=ROOT, env=env)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if process.poll() is not None or time.monotonic() > deadline:
-                pytest.fail("the server did not start")
-            time.sleep(0.3)
+        wait_until_serving(process, url)
         yield url
     finally:
         process.terminate()
@@ -124,14 +102,42 @@ def web_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             process.kill()
 
 
-def test_web_ui_in_chromium(web_server: str) -> None:
-    """Runs tests/web/*.test.mjs; their report is printed, a failing one fails this test."""
+@pytest.fixture(scope="module")
+def web_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    reason = missing_prerequisite()
+    if reason:
+        pytest.skip(reason)
+    tmp = tmp_path_factory.mktemp("web")
+    write_reference(tmp / "reference")
+    write_benchmark(tmp / "bench")
+    with serving(tmp, {"MAX_RESOLUTION": str(SIZE), "MAX_SPP": "16", "MAX_VPLS": "128", "MAX_RENDER_S": "15"}) as url:
+        yield url
+
+
+def run_browser_tests(url: str, files: list[str]) -> None:
+    """node's test runner over `files` of tests/web against the server at `url`; its report is
+    printed, a failing test fails the caller."""
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "ML_WEB_URL": web_server, "ML_SCREENSHOTS": str(SCREENSHOTS), "ML_CHROMIUM": str(CHROMIUM)}
-    tests = sorted(str(p) for p in TESTS.glob("*.test.mjs"))
-    assert tests, "no browser tests in tests/web"
-    result = subprocess.run(["node", "--test", "--test-concurrency=1", "--test-reporter=spec", *tests],
+    env = {**os.environ, "ML_WEB_URL": url, "ML_SCREENSHOTS": str(SCREENSHOTS), "ML_CHROMIUM": str(CHROMIUM)}
+    result = subprocess.run(["node", "--test", "--test-concurrency=1", "--test-reporter=spec", *files],
                             cwd=TESTS, env=env, capture_output=True, text=True, timeout=540)
     print(result.stdout[-20000:])
     print(result.stderr[-5000:], file=sys.stderr)
     assert result.returncode == 0, "browser tests failed:\n" + (result.stdout + result.stderr)[-8000:]
+
+
+def test_web_ui_in_chromium(web_server: str) -> None:
+    """Runs tests/web/*.test.mjs against the server with small limits."""
+    tests = sorted(str(p) for p in TESTS.glob("*.test.mjs"))
+    assert tests, "no browser tests in tests/web"
+    run_browser_tests(web_server, tests)
+
+
+def test_previews_in_chromium(tmp_path: Path) -> None:
+    """Runs tests/web/previews.fullsize.mjs against a server at the lessons' own sizes: a preview
+    needs a frame of more than twice its 96 x 96 pixels, which the small limits never render."""
+    reason = missing_prerequisite()
+    if reason:
+        pytest.skip(reason)
+    with serving(tmp_path, {}) as url:
+        run_browser_tests(url, [str(TESTS / "previews.fullsize.mjs")])

@@ -277,14 +277,15 @@ private:
 
     void add_disc_buffers(Frame& frame) const {
         auto table = [&](const char* name, const char* kind, const std::vector<std::string>& names, Columns cols,
-                         const char* help) {
+                         const char* help, ordered_json meta = ordered_json::object()) {
             Buffer b = Buffer::table(kind, names, std::move(cols));
             b.meta["help"] = help;
-            if (std::string(name) == "disc_points") b.meta["states"] = {"kept", "new", "deleted"};
+            for (auto& [key, value] : meta.items()) b.meta[key] = std::move(value);
             frame.buffers[name] = std::make_shared<Buffer>(std::move(b));
         };
         const DiscTriangulation t = triangulate(*state_);
-        table("disc_points", "points", kDiscPointColumns, disc_point_columns(*state_), kDiscPointHelp);
+        table("disc_points", "points", kDiscPointColumns, disc_point_columns(*state_), kDiscPointHelp,
+              {{"states", {"kept", "new", "deleted"}}});
         table("delaunay", "lines", kDelaunayColumns, delaunay_columns(t), kDelaunayHelp);
         table("voronoi", "polygons", kVoronoiColumns, voronoi_columns(t), kVoronoiHelp);
     }

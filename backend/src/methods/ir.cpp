@@ -16,6 +16,7 @@
 // from, so a progressive VSL frame is the render of its light paths: its radii from those VPLs
 // alone, its gather over all of them again (the batches grow four-fold, so the frames before the
 // last cost a third of it); the last frame is the single-pass render.
+#include <algorithm>
 #include <cmath>
 
 #include "core/timing.h"
@@ -138,11 +139,11 @@ public:
         // Batches only where something is left to compute (cached results come whole).
         const bool incremental = (job_.progressive || budget > 0.0) && (direct_acc_ || gather_acc_ || bias_acc_);
         while (true) {
-            // The next batch of light paths: all at once, or doubling from 16.
+            // The next batch of light paths: all at once, or growing from the first frame's.
             // (VSLs regather every frame: four-fold)
             const uint32_t growth = vsl_regather() ? 4 : 2;
             const uint32_t end = !incremental ? paths
-                                 : paths_done_ == 0 ? std::min<uint32_t>(paths, 16)
+                                 : paths_done_ == 0 ? first_batch()
                                                     : std::min<uint32_t>(paths, growth * paths_done_);
             run_batch(paths_done_, end);
             paths_done_ = end;
@@ -160,6 +161,20 @@ public:
 private:
     // A progressive VSL gather starts over each frame (IrStream's comment).
     bool vsl_regather() const { return vsl_ && gather_acc_ != nullptr; }
+
+    // The first frame's light paths: at most 16, and no more than about kFirstFramePairs VPL-receiver
+    // pairs, some 50 ms of gather with shadow rays on 2 cores (issue 23: a first frame within 150 ms
+    // of a camera move, at any size; 16 paths at 256 x 256 were 2.6M pairs, 170 ms). A receiver that
+    // shares its pixel's VPLs (split_vpls) takes 1 / split of them; a sphere's pair costs some 2.5
+    // a point's (its lobe's integral: 1.7 against 0.7 CPU s at 128 x 128, 1024 VPLs).
+    uint32_t first_batch() const {
+        constexpr double kFirstFramePairs = 750e3;
+        const uint32_t paths = vpls_->light_paths, most = std::min<uint32_t>(paths, 16);
+        if (!gather_acc_ || paths == 0) return most;
+        const double pairs_per_path =
+            double(vpls_->vpls.size()) / paths * double(gbuffer_->receiver_count()) / split_ * (vsl_ ? 2.5 : 1.0);
+        return std::clamp<uint32_t>(uint32_t(kFirstFramePairs / std::max(pairs_per_path, 1.0)), 1, most);
+    }
 
     // The spheres of the VPLs of the first `end` light paths: their own k-th neighbours (the stage's,
     // of every VPL, when that is all of them), times the radius scale.

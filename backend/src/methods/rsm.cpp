@@ -199,8 +199,10 @@ std::vector<BufferSpec> rsm_buffers() {
 }  // namespace
 
 Method rsm_method() {
-    return {"rsm", "Reflective shadow maps: the light's shadow-map texels as VPLs, one bounce, no indirect visibility",
-            "none", rsm_schema(), rsm_buffers(), [](RenderJob& job) { return std::make_unique<RsmStream>(job); }};
+    Method m{"rsm", "Reflective shadow maps: the light's shadow-map texels as VPLs, one bounce, no indirect visibility",
+             "none", rsm_schema(), rsm_buffers(), [](RenderJob& job) { return std::make_unique<RsmStream>(job); }};
+    m.previews = true;  // its only frame is a gather of every pixel's samples: an interactive stream previews it
+    return m;
 }
 
 }  // namespace ml

@@ -6,12 +6,10 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -28,7 +26,7 @@ from fastapi.testclient import TestClient  # noqa: E402
 
 from manylights_server import create_app  # noqa: E402
 
-from .server_helpers import LIVE_ENV, LiveServer, free_port, small_settings  # noqa: E402
+from .server_helpers import LIVE_ENV, LiveServer, free_port, small_settings, wait_until_serving  # noqa: E402
 
 LESSON = """---
 title: A test lesson
@@ -89,20 +87,11 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
          "--web", str(tmp / "web")],
         cwd=str(tmp), env=env, stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        if process.poll() is not None:
-            log.close()
-            raise RuntimeError(f"the server exited: {(tmp / 'server.log').read_text()[-3000:]}")
-        try:
-            if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
-                break
-        except httpx.HTTPError:
-            pass
-        if time.monotonic() > deadline:
-            process.kill()
-            raise RuntimeError("the server did not start in 60 s")
-        time.sleep(0.2)
+    try:
+        wait_until_serving(process, url, tmp / "server.log")
+    except RuntimeError:
+        log.close()
+        raise
     yield LiveServer(url, f"ws://127.0.0.1:{port}/api/stream", process)
     process.terminate()
     try:

@@ -7,6 +7,8 @@ import json
 import socket
 import struct
 import subprocess
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -64,6 +66,35 @@ def glb(doc: dict[str, Any] | None = None, binary: bytes | None = None) -> bytes
 
 
 # --- a real server -------------------------------------------------------------------------------------
+
+def wait_until_serving(process: subprocess.Popen[bytes], url: str, log: Path | None = None, timeout_s: float = 60.0,
+                       ready: Callable[[dict[str, Any]], bool] = lambda health: True) -> dict[str, Any]:
+    """/api/health of the server `process` started at `url`, once it answers 200 and `ready(health)`
+    holds (e.g. every worker preloaded); RuntimeError with the tail of its `log` if it exits first, and
+    the process killed if it does not serve within timeout_s."""
+    import httpx
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if process.poll() is not None:
+            tail = log.read_text(errors="replace")[-3000:] if log is not None and log.exists() else ""
+            raise RuntimeError(f"the server exited ({process.returncode}): {tail}")
+        try:
+            response = httpx.get(f"{url}/api/health", timeout=2)
+            if response.status_code == 200 and ready(response.json()):
+                return response.json()
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline:
+            process.kill()
+            raise RuntimeError(f"the server did not serve within {timeout_s:.0f} s")
+        time.sleep(0.2)
+
+
+def every_worker_ready(health: dict[str, Any]) -> bool:
+    """Every render worker started and preloaded its scenes."""
+    return health["pool"]["ready"] == health["pool"]["workers"]
+
 
 @dataclass
 class LiveServer:

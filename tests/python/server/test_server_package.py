@@ -8,14 +8,13 @@ import os
 import re
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
 import httpx
 import pytest
 
-from .server_helpers import free_port
+from .server_helpers import free_port, wait_until_serving
 
 ROOT = Path(__file__).resolve().parents[3]
 SCRIPT = Path(sys.executable).parent / "manylights-server"
@@ -66,16 +65,7 @@ def test_it_starts_from_anywhere_without_pythonpath(command: list[str], tmp_path
                                    stdout=out, stderr=subprocess.STDOUT)
     try:
         url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
-        while True:
-            assert process.poll() is None, f"the server exited: {log.read_text()[-3000:]}"
-            try:
-                health = httpx.get(f"{url}/api/health", timeout=2)
-                break
-            except httpx.HTTPError:
-                assert time.monotonic() < deadline, "the server did not start in 60 s"
-                time.sleep(0.2)
-        assert health.status_code == 200 and "pt" in health.json()["methods"]
+        assert "pt" in wait_until_serving(process, url, log)["methods"]
         # the project's folders, not the working directory's
         scenes = {s["id"] for s in httpx.get(f"{url}/api/scenes", timeout=10).json()}
         assert "cornell-box" in scenes

@@ -1,0 +1,62 @@
+// A costly method's preview in the browser, at the lessons' own sizes (a preview needs a frame of
+// more than twice its 96 x 96 pixels): run by tests/python/test_web_ui.py against a server without
+// the small limits of the *.test.mjs files' server.
+import assert from "node:assert/strict";
+import { after, before, test } from "node:test";
+import { BASE, launch, openPage, waitForStep } from "./browser.mjs";
+
+const TIMEOUT_MS = 60000;
+let browser;
+let page;
+let errors;
+
+async function open(hash) {
+  await page.evaluate((h) => (window.location.hash = h), hash);
+  await page.waitForSelector(`.step-page[data-step="${hash.split("/")[2]}"]`);
+  await waitForStep(page, TIMEOUT_MS);
+}
+
+async function liveData() {
+  return page.locator(".live").evaluate((live) => ({ ...live.dataset }));
+}
+
+before(async () => {
+  browser = await launch();
+  ({ page, errors } = await openPage(browser));
+  await page.goto(`${BASE}/#/`);
+  await page.waitForSelector(".lesson-card");
+});
+
+after(async () => {
+  await browser?.close();
+  assert.deepEqual(errors, [], "console errors");
+});
+
+test("a new shadow-map resolution previews the VPLs whose maps it can afford, tagged as a preview", async () => {
+  await open("#/05-vpl-shadow-maps/hemicube");
+  const panel = '.panel-card[data-panel="image"]';
+  // every tag the image panel shows from here on, with whether the panel called itself a preview
+  await page.evaluate((sel) => {
+    const card = document.querySelector(sel);
+    window.__notes = [];
+    new MutationObserver(() => {
+      const content = card.querySelector(".panel-content");
+      window.__notes.push({ note: card.querySelector(".image-note").textContent, preview: content.dataset.preview });
+    }).observe(card, { subtree: true, childList: true, characterData: true, attributes: true });
+  }, panel);
+  const generation = Number((await liveData()).generation);
+  const slider = page.locator('.control[data-param="shadow_map_res"] input[type="range"]');
+  await slider.focus();
+  await page.keyboard.press("ArrowRight");
+  await page.waitForFunction((g) => Number(document.querySelector(".live").dataset.generation) > g, generation);
+  await waitForStep(page, TIMEOUT_MS);
+  const notes = await page.evaluate(() => window.__notes);
+  const previews = notes.filter((n) => n.preview === "true" && /^preview /.test(n.note));
+  assert.ok(previews.length > 0, JSON.stringify(notes));
+  // every map is new (320 renders of the 64 VPLs' hemicubes): on llvmpipe the preview gathers the first VPLs
+  const device = await page.locator('.panel-card[data-panel="stages"] .stages-device').innerText();
+  const fewer = previews.map((n) => n.note.match(/, (\d+) of 64 VPLs$/)).find(Boolean);
+  if (/software/.test(device)) assert.ok(fewer && Number(fewer[1]) < 64, JSON.stringify(previews));
+  assert.equal(await page.locator(`${panel} .panel-content`).evaluate((content) => content.dataset.preview), "false");
+  assert.doesNotMatch(await page.locator(`${panel} .image-note`).innerText(), /preview/);
+});
