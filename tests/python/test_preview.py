@@ -74,12 +74,12 @@ def test_a_preview_gathers_the_vpls_whose_maps_it_can_afford() -> None:
     ir-gl's preview gathers the first VPLs, those whose maps it can render at once, as a render with
     that many `vpls` does; the full frame reuses their maps and is the image it always was."""
     scene = str(SCENES / "cornell-box.gltf")
-    params = dict(**SIZE, vpls=256, shadow_map="hemicube", shadow_map_res=128)
+    params = dict(**SIZE, vpls=256, shadow_map="hemicube", shadow_map_res=256)
     session = ml.Session(scene)
     preview, final = frames(session, "ir-gl", **params)
     some = preview.stats["preview"]["vpls"]
     assert 1 <= some <= 256
-    if preview.stats["gl"]["software"]:  # 1280 renders of 128^2 texels: far past a preview's share on llvmpipe
+    if preview.stats["gl"]["software"]:  # 1280 renders of 256^2 texels: some 1 s on llvmpipe, 20x a preview's share
         assert some < 256
     # the preview is a render of the first `some` VPLs at its own size, and its maps are the full frame's
     small = ml.Session(scene).render("ir-gl", **{**params, "width": 96, "height": 80, "vpls": some})

@@ -114,11 +114,12 @@ def web_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield url
 
 
-def run_browser_tests(url: str, files: list[str]) -> None:
+def run_browser_tests(url: str, files: list[str], extra_env: dict[str, str] | None = None) -> None:
     """node's test runner over `files` of tests/web against the server at `url`; its report is
     printed, a failing test fails the caller."""
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "ML_WEB_URL": url, "ML_SCREENSHOTS": str(SCREENSHOTS), "ML_CHROMIUM": str(CHROMIUM)}
+    env = {**os.environ, "ML_WEB_URL": url, "ML_SCREENSHOTS": str(SCREENSHOTS), "ML_CHROMIUM": str(CHROMIUM),
+           **(extra_env or {})}
     result = subprocess.run(["node", "--test", "--test-concurrency=1", "--test-reporter=spec", *files],
                             cwd=TESTS, env=env, capture_output=True, text=True, timeout=540)
     print(result.stdout[-20000:])
@@ -139,5 +140,7 @@ def test_previews_in_chromium(tmp_path: Path) -> None:
     reason = missing_prerequisite()
     if reason:
         pytest.skip(reason)
+    frame = ml.Session(str(ROOT / "scenes" / "cornell-box.gltf")).render("ir-gl", width=4, height=4, vpls=1)
+    software = "1" if frame.stats["gl"]["software"] else "0"  # the server's workers render on the same device
     with serving(tmp_path, {}) as url:
-        run_browser_tests(url, [str(TESTS / "previews.fullsize.mjs")])
+        run_browser_tests(url, [str(TESTS / "previews.fullsize.mjs")], {"ML_GL_SOFTWARE": software})

@@ -32,8 +32,8 @@ after(async () => {
   assert.deepEqual(errors, [], "console errors");
 });
 
-test("a new shadow-map resolution previews the VPLs whose maps it can afford, tagged as a preview", async () => {
-  await open("#/05-vpl-shadow-maps/hemicube");
+test("a new shadow-map projection previews the VPLs whose maps it can afford, tagged as a preview", async () => {
+  await open("#/05-vpl-shadow-maps/against-rays");
   const panel = '.panel-card[data-panel="image"]';
   // every tag the image panel shows from here on, with whether the panel called itself a preview
   await page.evaluate((sel) => {
@@ -45,18 +45,16 @@ test("a new shadow-map resolution previews the VPLs whose maps it can afford, ta
     }).observe(card, { subtree: true, childList: true, characterData: true, attributes: true });
   }, panel);
   const generation = Number((await liveData()).generation);
-  const slider = page.locator('.control[data-param="shadow_map_res"] input[type="range"]');
-  await slider.focus();
-  await page.keyboard.press("ArrowRight");
+  await page.locator('.control[data-param="shadow_map"] select').selectOption("hemicube");
   await page.waitForFunction((g) => Number(document.querySelector(".live").dataset.generation) > g, generation);
   await waitForStep(page, TIMEOUT_MS);
   const notes = await page.evaluate(() => window.__notes);
   const previews = notes.filter((n) => n.preview === "true" && /^preview /.test(n.note));
   assert.ok(previews.length > 0, JSON.stringify(notes));
-  // every map is new (320 renders of the 64 VPLs' hemicubes): on llvmpipe the preview gathers the first VPLs
-  const device = await page.locator('.panel-card[data-panel="stages"] .stages-device').innerText();
-  const fewer = previews.map((n) => n.note.match(/, (\d+) of 64 VPLs$/)).find(Boolean);
-  if (/software/.test(device)) assert.ok(fewer && Number(fewer[1]) < 64, JSON.stringify(previews));
+  // every map is new: 256 VPLs' hemicubes, 1280 renders of 256^2 texels, some 1 s on llvmpipe (the
+  // test's caller says whether the GL device is a software one): the preview gathers the first VPLs
+  const fewer = previews.map((n) => n.note.match(/, (\d+) of 256 VPLs$/)).find(Boolean);
+  if (process.env.ML_GL_SOFTWARE === "1") assert.ok(fewer && Number(fewer[1]) < 256, JSON.stringify(previews));
   assert.equal(await page.locator(`${panel} .panel-content`).evaluate((content) => content.dataset.preview), "false");
   assert.doesNotMatch(await page.locator(`${panel} .image-note`).innerText(), /preview/);
 });

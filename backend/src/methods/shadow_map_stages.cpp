@@ -2,7 +2,11 @@
 
 #include <algorithm>
 #include <bit>
+#include <chrono>
+#include <mutex>
+#include <unordered_map>
 
+#include "core/timing.h"
 #include "gl/raster_hits.h"
 #include "gl/receivers.h"
 #include "methods/gbuffer_stage.h"
@@ -110,6 +114,40 @@ StageKey caster_key(const gl::ShadowCaster& c) {
 // whose maps would crowd the cache renders them again instead of evicting what other stages keep.
 constexpr size_t kTileShareOfBudget = 4;
 
+// How much slower (or faster) than map_render_ms a render into a map took when last measured on this
+// device, per scene and projection (a hemicube's face costs llvmpipe some twice a paraboloid's
+// render: five clears and three tile copies a VPL against one): a preview's budget then follows the
+// device it runs on, a GPU's too, and the model's guess stands only until the first maps are timed.
+// A render of a few maps is too short to time: at least kTimedRenders.
+constexpr uint32_t kTimedRenders = 8;
+
+class MeasuredMapSpeed {
+public:
+    static MeasuredMapSpeed& get() {
+        static MeasuredMapSpeed& m = *new MeasuredMapSpeed();  // never destroyed: renders may outlive statics
+        return m;
+    }
+    // `renders` into maps took `ms` (drawn, read back and kept), where the model says `model_ms` each.
+    void record(uint64_t key, uint64_t renders, double ms, double model_ms) {
+        if (renders < kTimedRenders || !(ms > 0.0) || !(model_ms > 0.0)) return;
+        const std::lock_guard lock(mutex_);
+        factor_[key] = ms / double(renders) / model_ms;
+    }
+    double factor(uint64_t key) {
+        const std::lock_guard lock(mutex_);
+        const auto it = factor_.find(key);
+        return it == factor_.end() ? 1.0 : it->second;
+    }
+
+private:
+    std::mutex mutex_;
+    std::unordered_map<uint64_t, double> factor_;
+};
+
+uint64_t map_speed_key(StageKey scene, const std::string& projection, bool tessellated) {
+    return hash_combine(hash_combine(scene, hash_string(projection)), tessellated ? 2 : 1);
+}
+
 }  // namespace
 
 Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls) {
@@ -147,6 +185,7 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
                 todo.push_back(casters[c]);
             }
         gl::ShadowMapAtlas fresh;
+        const auto start = std::chrono::steady_clock::now();
         try {
             fresh = gl::render_shadow_maps(*job.scene, bvh.key, std::move(todo), resolution, job.cancel.get(), tessellate);
         } catch (const std::invalid_argument& e) {
@@ -159,6 +198,9 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
                 job.stages.store<std::vector<float>>("shadow_map_tiles", reads, {bvh.key, caster_key(casters[missing[i]])},
                                                      tiles[missing[i]], tiles[missing[i]]->size() * sizeof(float));
             }
+        // what the new maps cost, read back and kept, against the model's guess
+        MeasuredMapSpeed::get().record(map_speed_key(bvh.key, log.params.choice("shadow_map"), tessellate),
+                                       fresh.renders, ms_since(start), map_render_ms(*job.scene, resolution, tessellate));
         if (missing.size() == n) {  // nothing reused: the render is the atlas
             m.atlas = std::move(fresh);
             m.image = shadow_map_image(m.atlas);
@@ -198,7 +240,8 @@ long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged
     const std::string& projection = job.params.choice("shadow_map");
     const bool tessellated = projection == "paraboloid" && job.params.boolean("paraboloid_tessellation");
     const gl::VplCasters casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(projection));
-    const double one = map_render_ms(*job.scene, job.params.int32("shadow_map_res"), tessellated);
+    const double one = map_render_ms(*job.scene, job.params.int32("shadow_map_res"), tessellated) *
+                       MeasuredMapSpeed::get().factor(map_speed_key(bvh.key, projection, tessellated));
     double ms = 0.0;
     std::vector<uint8_t> seen(casters.casters.size(), 0);
     for (size_t k = 0; k < vpls->vpls.size(); ++k) {  // a caster may serve several VPLs (a light's)

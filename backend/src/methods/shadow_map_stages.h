@@ -57,7 +57,8 @@ double map_render_ms(const Scene& scene, int resolution, bool tessellated);
 
 // How many of the set's first VPLs a preview gathers (Method::preview_vpls): every one when their
 // maps are kept; otherwise those before the first whose maps, not kept, would cost more than a
-// preview's share of GL time (vpl_shadow_map_stage renders each, and keeps it for the full frame).
+// preview's share of GL time (vpl_shadow_map_stage renders each, and keeps it for the full frame),
+// at map_render_ms scaled by how fast this device last rendered this scene's maps.
 long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls);
 
 // A w x h map of distances in GL order (row 0 at the bottom) as an image buffer of `kind`, row 0 at
