@@ -1,5 +1,7 @@
 // Shared by the browser tests: Debian's Chromium started headless by playwright-core (never a
 // browser download), a page that records console errors, and pixel checks of the UI's canvases.
+import assert from "node:assert/strict";
+import { after, before } from "node:test";
 import { chromium } from "playwright-core";
 
 export const BASE = process.env.ML_WEB_URL ?? "http://127.0.0.1:8000";
@@ -90,4 +92,36 @@ export async function panelStates(page) {
       return `${card.dataset.panel}: ready=${content?.dataset.ready} ${content?.dataset.note ?? ""}`;
     }),
   );
+}
+
+/** A test file's browser and page, on the lesson list: node:test hooks start them before its tests
+ *  (then `opened({ browser, page, errors })`) and close them after, failing on any console error
+ *  then unless `errorsFail` is false. */
+export function usePage(opened, { errorsFail = true } = {}) {
+  let browser;
+  let errors = [];
+  before(async () => {
+    browser = await launch();
+    const ui = await openPage(browser);
+    errors = ui.errors;
+    await ui.page.goto(`${BASE}/#/`);
+    await ui.page.waitForSelector(".lesson-card");
+    opened({ browser, ...ui });
+  });
+  after(async () => {
+    await browser?.close();
+    if (errorsFail) assert.deepEqual(errors, [], "console errors");
+  });
+}
+
+/** Goes to a step by its hash (#/lesson/step) and waits until every panel shows its content. */
+export async function openStep(page, hash, timeout) {
+  await page.evaluate((h) => (window.location.hash = h), hash);
+  await page.waitForSelector(`.step-page[data-step="${hash.split("/")[2]}"]`);
+  await waitForStep(page, timeout);
+}
+
+/** The live view's state: its data-* attributes (generation, frames, state, large). */
+export async function liveState(page) {
+  return page.locator(".live").evaluate((live) => ({ ...live.dataset }));
 }

@@ -1,35 +1,16 @@
 // Interacting with a step: a slider brings a new frame, the A/B wipe and the difference view change
 // their pixels, the keys step through the lesson, pick the large panel and change the exposure.
 import assert from "node:assert/strict";
-import { after, before, test } from "node:test";
-import { BASE, canvasStats, launch, openPage, waitForStep } from "./browser.mjs";
+import { test } from "node:test";
+import { BASE, canvasStats, liveState, openPage, openStep, usePage, waitForStep } from "./browser.mjs";
 
 const TIMEOUT_MS = 30000;
 let browser;
 let page;
-let errors;
+usePage((ui) => ({ browser, page } = ui));
 
-async function open(hash) {
-  await page.evaluate((h) => (window.location.hash = h), hash);
-  await page.waitForSelector(`.step-page[data-step="${hash.split("/")[2]}"]`);
-  await waitForStep(page, TIMEOUT_MS);
-}
-
-async function liveData() {
-  return page.locator(".live").evaluate((live) => ({ ...live.dataset }));
-}
-
-before(async () => {
-  browser = await launch();
-  ({ page, errors } = await openPage(browser));
-  await page.goto(`${BASE}/#/`);
-  await page.waitForSelector(".lesson-card");
-});
-
-after(async () => {
-  await browser?.close();
-  assert.deepEqual(errors, [], "console errors");
-});
+const open = (hash) => openStep(page, hash, TIMEOUT_MS);
+const liveData = () => liveState(page);
 
 test("moving a slider brings a new frame", async () => {
   await open("#/01-path-integral/three-point");

@@ -2,35 +2,15 @@
 // more than twice its 96 x 96 pixels): run by tests/python/test_web_ui.py against a server without
 // the small limits of the *.test.mjs files' server.
 import assert from "node:assert/strict";
-import { after, before, test } from "node:test";
-import { BASE, launch, openPage, waitForStep } from "./browser.mjs";
+import { test } from "node:test";
+import { liveState, openStep, usePage, waitForStep } from "./browser.mjs";
 
 const TIMEOUT_MS = 60000;
-let browser;
 let page;
-let errors;
+usePage((ui) => (page = ui.page));
 
-async function open(hash) {
-  await page.evaluate((h) => (window.location.hash = h), hash);
-  await page.waitForSelector(`.step-page[data-step="${hash.split("/")[2]}"]`);
-  await waitForStep(page, TIMEOUT_MS);
-}
-
-async function liveData() {
-  return page.locator(".live").evaluate((live) => ({ ...live.dataset }));
-}
-
-before(async () => {
-  browser = await launch();
-  ({ page, errors } = await openPage(browser));
-  await page.goto(`${BASE}/#/`);
-  await page.waitForSelector(".lesson-card");
-});
-
-after(async () => {
-  await browser?.close();
-  assert.deepEqual(errors, [], "console errors");
-});
+const open = (hash) => openStep(page, hash, TIMEOUT_MS);
+const liveData = () => liveState(page);
 
 test("a new shadow-map projection previews the VPLs whose maps it can afford, tagged as a preview", async () => {
   await open("#/05-vpl-shadow-maps/against-rays");

@@ -5,9 +5,9 @@
 // a Try claim of the step sets, else at a spot of the image) and the step shows its content again.
 // A screenshot of each step is kept (after the click, where there is one).
 import assert from "node:assert/strict";
-import { after, before, describe, test } from "node:test";
+import { describe, test } from "node:test";
 import path from "node:path";
-import { BASE, SCREENSHOTS, canvasStats, getJson, launch, nonBlank, openPage, panelStates, waitForStep } from "./browser.mjs";
+import { SCREENSHOTS, canvasStats, getJson, nonBlank, panelStates, usePage, waitForStep } from "./browser.mjs";
 
 const STEP_TIMEOUT_MS = 45000;
 const BUFFER_PANELS = new Set([
@@ -58,20 +58,9 @@ async function clickPixel(page, control) {
   assert.equal(await page.locator('.panel-card[data-panel="image"] .pixel-marker').isVisible(), true, "no marker on the image");
 }
 
-let browser;
 let page;
 let errors;
-
-before(async () => {
-  browser = await launch();
-  ({ page, errors } = await openPage(browser));
-  await page.goto(`${BASE}/#/`);
-  await page.waitForSelector(".lesson-card");
-});
-
-after(async () => {
-  await browser?.close();
-});
+usePage((ui) => ({ page, errors } = ui), { errorsFail: false });  // each test asserts its own step's errors
 
 test("the lesson list shows every lesson", async () => {
   assert.equal(await page.locator(".lesson-card").count(), lessons.length);
