@@ -115,10 +115,11 @@ StageKey caster_key(const gl::ShadowCaster& c) {
 constexpr size_t kTileShareOfBudget = 4;
 
 // How much slower (or faster) than map_render_ms a render into a map took when last measured on this
-// device, per scene and projection (a hemicube's face costs llvmpipe some twice a paraboloid's
-// render: five clears and three tile copies a VPL against one): a preview's budget then follows the
-// device it runs on, a GPU's too, and the model's guess stands only until the first maps are timed.
-// A render of a few maps is too short to time: at least kTimedRenders.
+// device, per scene, projection (a hemicube's face costs llvmpipe some twice a paraboloid's render:
+// five clears and three tile copies a VPL against one) and octave of the resolution (where the fixed
+// part or the texels weigh most): a preview's budget then follows the device it runs on, a GPU's
+// too, and the model's guess stands only until the first such maps are timed. A render of a few
+// maps is too short to time: at least kTimedRenders.
 constexpr uint32_t kTimedRenders = 8;
 
 class MeasuredMapSpeed {
@@ -144,8 +145,9 @@ private:
     std::unordered_map<uint64_t, double> factor_;
 };
 
-uint64_t map_speed_key(StageKey scene, const std::string& projection, bool tessellated) {
-    return hash_combine(hash_combine(scene, hash_string(projection)), tessellated ? 2 : 1);
+uint64_t map_speed_key(StageKey scene, const std::string& projection, bool tessellated, int resolution) {
+    const uint64_t octave = std::bit_width(unsigned(std::max(resolution, 1)));
+    return hash_combine(hash_combine(hash_combine(scene, hash_string(projection)), tessellated ? 2 : 1), octave);
 }
 
 }  // namespace
@@ -199,7 +201,7 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
                                                      tiles[missing[i]], tiles[missing[i]]->size() * sizeof(float));
             }
         // what the new maps cost, read back and kept, against the model's guess
-        MeasuredMapSpeed::get().record(map_speed_key(bvh.key, log.params.choice("shadow_map"), tessellate),
+        MeasuredMapSpeed::get().record(map_speed_key(bvh.key, log.params.choice("shadow_map"), tessellate, resolution),
                                        fresh.renders, ms_since(start), map_render_ms(*job.scene, resolution, tessellate));
         if (missing.size() == n) {  // nothing reused: the render is the atlas
             m.atlas = std::move(fresh);
@@ -240,8 +242,9 @@ long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged
     const std::string& projection = job.params.choice("shadow_map");
     const bool tessellated = projection == "paraboloid" && job.params.boolean("paraboloid_tessellation");
     const gl::VplCasters casters = gl::vpl_casters(*vpls, *job.scene, gl::parse_hemisphere_projection(projection));
-    const double one = map_render_ms(*job.scene, job.params.int32("shadow_map_res"), tessellated) *
-                       MeasuredMapSpeed::get().factor(map_speed_key(bvh.key, projection, tessellated));
+    const int resolution = job.params.int32("shadow_map_res");
+    const double one = map_render_ms(*job.scene, resolution, tessellated) *
+                       MeasuredMapSpeed::get().factor(map_speed_key(bvh.key, projection, tessellated, resolution));
     double ms = 0.0;
     std::vector<uint8_t> seen(casters.casters.size(), 0);
     for (size_t k = 0; k < vpls->vpls.size(); ++k) {  // a caster may serve several VPLs (a light's)
