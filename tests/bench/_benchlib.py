@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import statistics
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -249,6 +250,15 @@ def cpu_model(fallback: str = "") -> str:
 
 def machine() -> dict[str, Any]:
     return {"cpu": cpu_model(), "cpus": os.cpu_count(), "load_average": list(os.getloadavg())}
+
+
+def spread(values: Iterable[float]) -> dict[str, float]:
+    """Median, min and max of the finite values, with how many there were (runs): a figure's spread
+    over repeated runs, NaN where none was finite (a curve that never reached the time asked)."""
+    v = [x for x in values if math.isfinite(x)]
+    if not v:
+        return {"median": float("nan"), "min": float("nan"), "max": float("nan"), "runs": 0}
+    return {"median": statistics.median(v), "min": min(v), "max": max(v), "runs": len(v)}
 
 
 def finite_or_none(x: Any) -> Any:

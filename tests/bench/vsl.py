@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -40,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import make_reference  # noqa: E402
-from _benchlib import Curve, error_point, finite_or_none, machine  # noqa: E402
+from _benchlib import Curve, error_point, finite_or_none, machine, spread  # noqa: E402
 
 TIMES = (1.0, 5.0)
 MEAN_TARGET = 0.02
@@ -108,13 +107,6 @@ def sweep(scene: Path, size: int, label: str, params: dict[str, Any], reference:
 def at(curve: Curve, metric: str, t: float) -> float:
     """The metric at time t; a sweep whose first render already took longer than t has none."""
     return curve.at(metric, t)
-
-
-def spread(values: list[float]) -> dict[str, float]:
-    v = [x for x in values if math.isfinite(x)]
-    if not v:
-        return {"median": float("nan"), "min": float("nan"), "max": float("nan"), "runs": 0}
-    return {"median": statistics.median(v), "min": min(v), "max": max(v), "runs": len(v)}
 
 
 def main() -> None:

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import make_reference  # noqa: E402
-from _benchlib import finite_or_none, machine  # noqa: E402
+from _benchlib import finite_or_none, machine, spread  # noqa: E402
 
 BASE = {"gather_spp": 4, "split_vpls": True, "clamp_mode": "none"}  # as tests/bench/vsl.py
 
@@ -59,13 +58,6 @@ def regions(frame: Any) -> dict[str, np.ndarray]:
 def ratios(a: np.ndarray, b: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, float]:
     return {name: float(a[m].mean() / b[m].mean()) if m.any() and b[m].mean() > 0 else float("nan")
             for name, m in masks.items()}
-
-
-def spread(values: list[float]) -> dict[str, float]:
-    v = [x for x in values if np.isfinite(x)]
-    if not v:
-        return {"median": float("nan"), "min": float("nan"), "max": float("nan")}
-    return {"median": statistics.median(v), "min": min(v), "max": max(v)}
 
 
 def main() -> None:

@@ -54,11 +54,8 @@ VplSet vpls_from_rsm(const gl::ReflectiveShadowMap& rsm, const Bvh& bvh, uint32_
 }
 
 // About what a VPL's imperfect map of `points` points costs: on llvmpipe, 2 cores, some 50 ns a point
-// (its share of the pool and its splat: 1024 VPLs of 8192 points took 150-200 ms), a GPU tens of
-// times less.
-double splat_ms(double points) {
-    return 5e-5 * points / (gl_device().info().software ? 1.0 : 30.0);
-}
+// (its share of the pool and its splat: 1024 VPLs of 8192 points took 150-200 ms).
+double splat_ms(double points) { return 5e-5 * points / device_speedup(); }
 
 class IsmStream final : public SingleFrameStream {
 public:

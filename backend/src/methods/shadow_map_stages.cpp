@@ -230,9 +230,11 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
     });
 }
 
+double device_speedup() { return gl_device().info().software ? 1.0 : 30.0; }
+
 double map_render_ms(const Scene& scene, int resolution, bool tessellated) {
     const double ms = 0.06 + 2.6e-5 * double(scene.mesh.triangle_count()) + 1.0e-5 * double(resolution) * resolution;
-    return ms * (tessellated ? 4.5 : 1.0) / (gl_device().info().software ? 1.0 : 30.0);
+    return ms * (tessellated ? 4.5 : 1.0) / device_speedup();
 }
 
 long long preview_vpl_count(RenderJob& job, const Staged<Bvh>& bvh, const Staged<VplSet>& vpls) {

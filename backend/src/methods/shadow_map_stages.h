@@ -48,11 +48,14 @@ Staged<VplShadowMaps> vpl_shadow_map_stage(RenderJob& job, const Staged<Bvh>& bv
 // G-buffer, gather and transfer too.
 inline constexpr double kPreviewMapMs = 50.0;
 
+// How many times faster than llvmpipe on 2 cores (where the cost models below were measured) this
+// GL device draws: 1 on a software rasteriser, 30 on a GPU (a guess: none was measured).
+double device_speedup();
+
 // About what one render into a map costs on the device (a model): a fixed part, the triangles (each
 // is set up for every render) and the texels. Measured on llvmpipe, 2 cores: a hemicube face of the
 // Cornell box (32 triangles) takes 0.22 ms at 128^2 texels and 0.73 ms at 256^2, one of the
-// cathedral (124k triangles) 3.4 ms at 128^2; a tessellated paraboloid some 4.5x. A GPU draws them
-// tens of times faster.
+// cathedral (124k triangles) 3.4 ms at 128^2; a tessellated paraboloid some 4.5x.
 double map_render_ms(const Scene& scene, int resolution, bool tessellated);
 
 // How many of the set's first VPLs a preview gathers (Method::preview_vpls): every one when their
